@@ -1,0 +1,103 @@
+"""The algorithm's settings: one dataclass, mirrored by the ``DentFairAPI`` schema attributes.
+
+Every field except ``method`` is an attribute ``dentfair:<camelCaseName>`` of the schema
+(``schemas/schema.usda``); a test keeps the two in step. Command-line flags override the
+schema's values, which override these defaults.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+from typing import Any
+
+__all__ = ["MODES", "METHODS", "DentFairOptions", "usd_attribute_name"]
+
+MODES = ("dent", "wrinkle", "both")
+METHODS = ("dentfair", "laplacian", "taubin")
+
+
+@dataclass(frozen=True)
+class DentFairOptions:
+    """Settings for one mesh.
+
+    Attributes
+    ----------
+    mode : {"dent", "wrinkle", "both"}
+        Valleys (concave creases, pressed-in dents), ridges (wrinkles standing out), or both.
+    method : {"dentfair", "laplacian", "taubin"}
+        The seed's method, or a classic baseline with the same envelope semantics.
+    strength : float in [0, 1]
+        Multiplies the envelope: the fraction of the correction applied.
+    seed_threshold : float > 0
+        How far above the region's typical curvature, in robust standard deviations, a vertex
+        must be to seed the valley.
+    curvature_smoothing : int >= 0
+        Rings of averaging of the fast curvature before seeds are picked; guards against noise.
+    direction_iterations : int >= 0
+        Sweeps of the sign-invariant relaxation of the direction field (seeds locked).
+    anisotropy : float > 0
+        Exponent ``p`` of the edge weight ``f(i, j) = |t_i . e_ij|^p``.
+    order : {1, 2}
+        1: the paper's eq. 3 operator (converges to a straight chord across the dent);
+        2: the operator applied twice, which fills the dent to the surrounding curvature.
+    iterations : int >= 0
+        0: solve for the converged fixed point (fast path, envelope blends the correction).
+        N > 0: the paper's N explicit sweeps, envelope as the per-sweep step.
+    blend_iterations : int >= 0
+        Final plain Laplacian sweeps that join the pulled area to the rest (paper step 7).
+    baseline_iterations : int >= 1
+        Sweeps of the ``laplacian`` and ``taubin`` baselines.
+    """
+
+    mode: str = "dent"
+    method: str = "dentfair"
+    strength: float = 1.0
+    seed_threshold: float = 3.0
+    curvature_smoothing: int = 2
+    direction_iterations: int = 20
+    anisotropy: float = 2.0
+    order: int = 2
+    iterations: int = 0
+    blend_iterations: int = 0
+    baseline_iterations: int = 20
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
+        if self.method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
+        if not 0.0 <= float(self.strength) <= 1.0:
+            raise ValueError(f"strength must be in [0, 1], got {self.strength}")
+        for name in ("seed_threshold", "anisotropy"):
+            if not float(getattr(self, name)) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        for name in ("curvature_smoothing", "direction_iterations", "iterations",
+                     "blend_iterations"):
+            if int(getattr(self, name)) != getattr(self, name) or getattr(self, name) < 0:
+                raise ValueError(f"{name} must be a whole number >= 0, got {getattr(self, name)}")
+        if int(self.baseline_iterations) != self.baseline_iterations or self.baseline_iterations < 1:
+            raise ValueError(f"baseline_iterations must be >= 1, got {self.baseline_iterations}")
+        if self.order not in (1, 2):
+            raise ValueError(f"order must be 1 or 2, got {self.order}")
+
+    @classmethod
+    def from_kwargs(cls, **kwargs: Any) -> DentFairOptions:
+        """Build from keyword arguments, rejecting unknown names with a clear message."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(kwargs) - known)
+        if unknown:
+            raise ValueError(f"unknown option(s) {unknown}; known: {sorted(known)}")
+        return cls(**kwargs)
+
+    def updated(self, **kwargs: Any) -> DentFairOptions:
+        """A copy with some fields replaced (``None`` values are ignored)."""
+        return replace(self, **{k: v for k, v in kwargs.items() if v is not None})
+
+    def as_dict(self) -> dict[str, Any]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def usd_attribute_name(field_name: str) -> str:
+    """``seed_threshold`` -> ``dentfair:seedThreshold``."""
+    head, *rest = field_name.split("_")
+    return "dentfair:" + head + "".join(w.capitalize() for w in rest)

@@ -1,0 +1,179 @@
+"""One frame of dent removal: validation, then the paper's steps in order.
+
+:class:`DentFairer` holds what depends only on the mesh (topology and its derived structures)
+so that every frame of a cache reuses it; :func:`remove_dents` is the one-call entry point of
+``DESIGN.md``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .options import DentFairOptions
+from .smoothing import laplacian_smooth, taubin_smooth
+from .topology import MeshTopology
+
+__all__ = ["FrameResult", "DentFairer", "remove_dents", "validate_points", "validate_envelope"]
+
+
+@dataclass(frozen=True)
+class FrameResult:
+    """The outcome of one frame.
+
+    Attributes
+    ----------
+    points : (N, 3) float64
+        Corrected points; rows with envelope 0 are bit-for-bit the input's.
+    n_seeds : int
+        Valley (or ridge) vertices selected on this frame (0 for the baselines).
+    max_correction : float
+        Largest displacement, in the points' units.
+    """
+
+    points: np.ndarray
+    n_seeds: int
+    max_correction: float
+
+
+def validate_points(points: object, n_vertices: int | None = None) -> np.ndarray:
+    """Check ``points`` is a finite (N, 3) real array; return it as an array (no copy)."""
+    p = np.asarray(points)
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise ValueError(f"points must have shape (N, 3), got {p.shape}")
+    if not (np.issubdtype(p.dtype, np.floating) or np.issubdtype(p.dtype, np.integer)):
+        raise ValueError(f"points must be real numbers, got dtype {p.dtype}")
+    if n_vertices is not None and p.shape[0] != n_vertices:
+        raise ValueError(f"points has {p.shape[0]} rows but the mesh has {n_vertices} points")
+    if not np.all(np.isfinite(p)):
+        bad = int(np.flatnonzero(~np.all(np.isfinite(p), axis=1))[0])
+        raise ValueError(f"points hold NaN or inf (first at point {bad})")
+    return p
+
+
+def validate_envelope(envelope: object, n_vertices: int) -> np.ndarray:
+    """Check ``envelope`` is a finite (N,) array in [0, 1]; return it as float64."""
+    e = np.asarray(envelope)
+    if e.ndim != 1 or e.shape[0] != n_vertices:
+        raise ValueError(f"envelope must have shape ({n_vertices},), got {e.shape}")
+    if not (np.issubdtype(e.dtype, np.floating) or np.issubdtype(e.dtype, np.integer)):
+        raise ValueError(f"envelope must be real numbers, got dtype {e.dtype}")
+    e = e.astype(np.float64, copy=False)
+    if not np.all(np.isfinite(e)):
+        raise ValueError("envelope holds NaN or inf")
+    if e.size and (e.min() < 0.0 or e.max() > 1.0):
+        raise ValueError(
+            f"envelope must lie in [0, 1], got values in [{e.min():g}, {e.max():g}]"
+        )
+    return e
+
+
+class DentFairer:
+    """Dent removal for one mesh, reused across the frames of a cache.
+
+    Parameters
+    ----------
+    face_vertex_counts, face_vertex_indices : int arrays
+        Topology as in ``UsdGeom.Mesh``.
+    n_points : int
+        Number of points N.
+    options : DentFairOptions, optional
+    left_handed : bool
+        The mesh's ``orientation`` is ``leftHanded`` (normals flip).
+    """
+
+    def __init__(
+        self,
+        face_vertex_counts: np.ndarray,
+        face_vertex_indices: np.ndarray,
+        n_points: int,
+        options: DentFairOptions | None = None,
+        *,
+        left_handed: bool = False,
+    ) -> None:
+        self.topology = MeshTopology(n_points, face_vertex_counts, face_vertex_indices)
+        self.options = options or DentFairOptions()
+        self.left_handed = left_handed
+        from .fairing import RegionCache
+
+        self._regions = RegionCache(self.topology)
+
+    def fix(self, points: np.ndarray, envelope: np.ndarray) -> FrameResult:
+        """Remove dents from one frame.
+
+        Parameters
+        ----------
+        points : (N, 3) float
+        envelope : (N,) float in [0, 1]
+
+        Returns
+        -------
+        FrameResult
+        """
+        n = self.topology.n_vertices
+        p_in = validate_points(points, n)
+        e = validate_envelope(envelope, n) * float(self.options.strength)
+        out = p_in.astype(np.float64)  # always a new float64 array
+        if not np.any(e > 0):
+            return FrameResult(out, 0, 0.0)
+        opt = self.options
+        n_seeds = 0
+        if opt.method == "laplacian":
+            fixed = laplacian_smooth(out, self.topology, e, opt.baseline_iterations)
+        elif opt.method == "taubin":
+            fixed = taubin_smooth(out, self.topology, e, opt.baseline_iterations)
+        else:
+            from .fairing import dentfair_frame
+
+            fixed, n_seeds = dentfair_frame(
+                out, e, self.topology, opt, self._regions, left_handed=self.left_handed
+            )
+        # Envelope-0 rows are copied back so they are bit-for-bit the input (float64 of it).
+        frozen = e <= 0
+        fixed[frozen] = out[frozen]
+        delta = np.linalg.norm(fixed - out, axis=1)
+        return FrameResult(fixed, n_seeds, float(delta.max()) if delta.size else 0.0)
+
+
+def remove_dents(
+    points: np.ndarray,
+    face_vertex_counts: np.ndarray,
+    face_vertex_indices: np.ndarray,
+    envelope: np.ndarray,
+    mode: str = "dent",
+    **options: object,
+) -> np.ndarray:
+    """Remove dents (or wrinkles) from one frame of a mesh.
+
+    Parameters
+    ----------
+    points : (N, 3) float
+        Vertex positions, any float or int dtype.
+    face_vertex_counts : (F,) int
+    face_vertex_indices : (K,) int
+        Topology as in ``UsdGeom.Mesh``.
+    envelope : (N,) float in [0, 1]
+        Where and how strongly to correct; 0 leaves a vertex bit-for-bit unchanged.
+    mode : {"dent", "wrinkle", "both"}
+    **options
+        Any field of :class:`DentFairOptions` (``method``, ``strength``, ...), and
+        ``left_handed`` for meshes with ``orientation = "leftHanded"``.
+
+    Returns
+    -------
+    (N, 3) float64
+        A new array.
+
+    Raises
+    ------
+    ValueError
+        For malformed input, naming what is wrong.
+    """
+    left_handed = bool(options.pop("left_handed", False))
+    opts = DentFairOptions.from_kwargs(mode=mode, **options)
+    p = validate_points(points)
+    fairer = DentFairer(
+        face_vertex_counts, face_vertex_indices, p.shape[0], opts, left_handed=left_handed
+    )
+    return fairer.fix(p, envelope).points

@@ -13,7 +13,10 @@ valley), ``k2``/``d2`` the most convex (across a wrinkle's ridge).
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
+import scipy.sparse as sp
 
 from .topology import MeshTopology
 
@@ -24,6 +27,9 @@ __all__ = [
     "taubin_tensor",
     "principal_curvatures",
     "eig_sym2",
+    "face_adjacency",
+    "ring_samples",
+    "METHODS",
 ]
 
 
@@ -68,7 +74,7 @@ def fast_curvature(points: np.ndarray, topo: MeshTopology, normals: np.ndarray) 
 
 
 def tangent_basis(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit tangents ``(b1, b2)``, each (M, 3), with ``b1 x b2 = n``; arbitrary for n = 0."""
+    """Two unit tangents ``(b1, b2)``, each (M, 3), with ``b1 x b2 = n``; x and y for n = 0."""
     n = np.asarray(normals, dtype=np.float64)
     axis = np.zeros_like(n)
     axis[np.arange(len(n)), np.argmin(np.abs(n), axis=1)] = 1.0
@@ -76,6 +82,8 @@ def tangent_basis(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     norm = np.linalg.norm(b1, axis=1, keepdims=True)
     b1 = np.divide(b1, norm, out=np.tile([1.0, 0.0, 0.0], (len(n), 1)), where=norm > 0)
     b2 = np.cross(n, b1)
+    zero = np.linalg.norm(b2, axis=1) < 0.5  # n = 0: keep an orthonormal (if meaningless) pair
+    b2[zero] = np.cross([0.0, 0.0, 1.0], b1[zero])
     return b1, b2
 
 
@@ -147,45 +155,262 @@ def taubin_tensor(
     return out.reshape(-1, 3, 3)
 
 
+# ---------------------------------------------------------------------- neighbourhoods
+# Per-topology cache of the face-sharing adjacency: the topology is immutable and reused for
+# every frame, and a weak key lets it go when the mesh does.
+_FACE_ADJ: weakref.WeakKeyDictionary[MeshTopology, sp.csr_matrix] = weakref.WeakKeyDictionary()
+
+
+def face_adjacency(topo: MeshTopology) -> sp.csr_matrix:
+    """(N, N) CSR 0/1 matrix linking vertices that share a face, the diagonal included.
+
+    For triangles this is the umbrella; for quads it adds the face-diagonal vertices, which
+    give a quad grid's vertex eight sample directions instead of four.
+    """
+    cached = _FACE_ADJ.get(topo)
+    if cached is not None:
+        return cached
+    k = topo.face_vertex_indices.size
+    inc = sp.csr_matrix(
+        (np.ones(k), (topo.face_vertex_indices, topo.corner_face)),
+        shape=(topo.n_vertices, max(topo.n_faces, 1)),
+    )
+    adj = (inc @ inc.T + sp.identity(topo.n_vertices, format="csr")).tocsr()
+    adj.data[:] = 1.0
+    adj.sort_indices()
+    _FACE_ADJ[topo] = adj
+    return adj
+
+
+def ring_samples(
+    topo: MeshTopology, vertices: np.ndarray, rings: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices within ``rings`` face-sharing steps of each of ``vertices`` (itself included).
+
+    Returns
+    -------
+    owner : (S,) int64
+        Position in ``vertices`` of every sample (sorted).
+    j : (S,) int64
+        The sample vertex.
+    """
+    vertices = np.asarray(vertices, dtype=np.int64)
+    adj = face_adjacency(topo)
+    sel = adj[vertices]
+    for _ in range(max(rings, 1) - 1):
+        sel = sel @ adj
+        sel.data[:] = 1.0
+    sel = sel.tocsr()
+    owner = np.repeat(np.arange(vertices.size, dtype=np.int64), np.diff(sel.indptr))
+    return owner, sel.indices.astype(np.int64)
+
+
+def _segment_sum(owner: np.ndarray, values: np.ndarray, m: int) -> np.ndarray:
+    """Sum ``values`` (S, ...) per owner into (m, ...) with one sparse product."""
+    s = owner.size
+    op = sp.csr_matrix((np.ones(s), (owner, np.arange(s))), shape=(m, s))
+    flat = values.reshape(s, -1)
+    return np.asarray(op @ flat).reshape((m,) + values.shape[1:])
+
+
+# ---------------------------------------------------------------------- estimators
+def _taubin_2x2(points, topo, normals, vertices, edge_weights, b1, b2):
+    from .normals import face_areas
+
+    if edge_weights is None:
+        edge_weights = topo.edge_face_areas(face_areas(points, topo))
+    m3 = taubin_tensor(points, topo, normals, vertices, edge_weights)
+    a = np.einsum("mi,mij,mj->m", b1, m3, b1)
+    b = np.einsum("mi,mij,mj->m", b1, m3, b2)
+    c = np.einsum("mi,mij,mj->m", b2, m3, b2)
+    m1, m2, v = eig_sym2(a, b, c)
+    # Eq. 6: over a continuum of directions the tensor's eigenvalues are (3 k1 + k2) / 8 and
+    # (k1 + 3 k2) / 8, which this inverts; a 4-direction quad umbrella breaks that assumption.
+    k1, k2 = 3.0 * m1 - m2, 3.0 * m2 - m1
+    return k1, k2, v
+
+
+def _normal_lsq_2x2(points, topo, normals, vertices, b1, b2):
+    """Least-squares fit of the tangent tensor to eq. 8's k_ij over the face-sharing 1-ring."""
+    owner, j = ring_samples(topo, vertices, 1)
+    i = vertices[owner]
+    keep = j != i
+    owner, i, j = owner[keep], i[keep], j[keep]
+    n = normals[i]
+    d = points[j] - points[i]
+    l2 = np.einsum("ij,ij->i", d, d)
+    k = np.divide(2.0 * np.einsum("ij,ij->i", n, d), l2, out=np.zeros_like(l2), where=l2 > 0)
+    x = np.einsum("ij,ij->i", d, b1[owner])
+    y = np.einsum("ij,ij->i", d, b2[owner])
+    t2 = x * x + y * y
+    ok = t2 > 1e-24 * np.maximum(l2, 1e-300)
+    inv = np.divide(1.0, t2, out=np.zeros_like(t2), where=ok)
+    # Unit tangent direction (cos, sin): k(theta) = a cos^2 + 2 b cos sin + c sin^2.
+    phi = np.stack([x * x * inv, 2.0 * x * y * inv, y * y * inv], axis=1)
+    m = vertices.size
+    ata = _segment_sum(owner, phi[:, :, None] * phi[:, None, :], m)
+    atb = _segment_sum(owner, phi * k[:, None], m)
+    ata += 1e-9 * np.eye(3)  # vertices with < 3 usable directions stay solvable
+    a, b, c = np.linalg.solve(ata, atb[..., None])[..., 0].T
+    k1, k2, v = eig_sym2(a, b, c)
+    return k1, k2, v
+
+
+def _quadric_2x2(points, topo, normals, vertices, b1, b2, rings):
+    """Height-field quadric fit ``z = A x^2 + B xy + C y^2 + D x + E y + F`` on ``rings``.
+
+    The constant term lets the patch miss the (possibly noisy) centre vertex; the linear terms
+    absorb a tilted vertex normal. Curvatures come from the graph's shape operator at (0, 0).
+    """
+    owner, j = ring_samples(topo, vertices, rings)
+    m = vertices.size
+    n = normals[vertices]
+    d = points[j] - points[vertices][owner]
+    x = np.einsum("ij,ij->i", d, b1[owner])
+    y = np.einsum("ij,ij->i", d, b2[owner])
+    z = np.einsum("ij,ij->i", d, n[owner])
+    cnt = np.bincount(owner, minlength=m).astype(np.float64)
+    rho = np.sqrt(np.bincount(owner, weights=x * x + y * y, minlength=m) / np.maximum(cnt, 1))
+    rho = np.where(rho > 0, rho, 1.0)  # all samples coincide: any scale, the fit is flat
+    r = rho[owner]
+    xs, ys, zs = x / r, y / r, z / r  # dimensionless: the ridge below means the same everywhere
+    # Normal equations from moments: basis (x^2, xy, y^2, x, y, 1) needs the 15 moments
+    # sum x^a y^b (a + b <= 4) and the 6 sums z x^a y^b (a + b <= 2), 21 columns in all.
+    x2, y2, xy = xs * xs, ys * ys, xs * ys
+    cols = (
+        x2 * x2, x2 * xy, x2 * y2, xy * y2, y2 * y2,  # degree 4
+        x2 * xs, x2 * ys, xs * y2, y2 * ys,  # degree 3
+        x2, xy, y2, xs, ys, None,  # degree 2, 1, 0 (None: the count)
+        zs * x2, zs * xy, zs * y2, zs * xs, zs * ys, zs,
+    )
+    mom = np.stack(
+        [cnt if col is None else np.bincount(owner, weights=col, minlength=m) for col in cols],
+        axis=1,
+    )
+    (x4, x3y, x2y2, xy3, y4, x3, x2y, xy2, y3, mx2, mxy, my2, mx, my, m0) = mom[:, :15].T
+    ata = np.stack(
+        [x4, x3y, x2y2, x3, x2y, mx2,
+         x3y, x2y2, xy3, x2y, xy2, mxy,
+         x2y2, xy3, y4, xy2, y3, my2,
+         x3, x2y, xy2, mx2, mxy, mx,
+         x2y, xy2, y3, mxy, my2, my,
+         mx2, mxy, my2, mx, my, m0],
+        axis=1,
+    ).reshape(m, 6, 6)
+    atb = mom[:, 15:]
+    # Ridge: keeps boundary, isolated and collapsed neighbourhoods solvable (it pulls the fit
+    # toward a flat patch) while costing ~1e-6 relative on a well-sampled one.
+    ata += (1e-6 * np.maximum(cnt, 1.0))[:, None, None] * np.eye(6)
+    ca, cb, cc, cd, ce, _ = np.linalg.solve(ata, atb[..., None])[..., 0].T
+    fxx, fxy, fyy = 2.0 * ca / rho, cb / rho, 2.0 * cc / rho
+    # Shape operator of the graph: first form I = [[E, F], [F, G]], second II = Hess / w.
+    e_, f_, g_ = 1.0 + cd * cd, cd * ce, 1.0 + ce * ce
+    w = np.sqrt(1.0 + cd * cd + ce * ce)
+    l_, m_, n_ = fxx / w, fxy / w, fyy / w
+    det = e_ * g_ - f_ * f_
+    h = (e_ * n_ + g_ * l_ - 2.0 * f_ * m_) / (2.0 * det)
+    kg = (l_ * n_ - m_ * m_) / det
+    disc = np.sqrt(np.maximum(h * h - kg, 0.0))
+    k1, k2 = h + disc, h - disc
+    # Eigenvector of k1 from either row of (II - k1 I) v = 0, whichever is better conditioned.
+    va = np.stack([m_ - k1 * f_, -(l_ - k1 * e_)], axis=1)
+    vb = np.stack([n_ - k1 * g_, -(m_ - k1 * f_)], axis=1)
+    na, nb = np.einsum("ij,ij->i", va, va), np.einsum("ij,ij->i", vb, vb)
+    v = np.where((na >= nb)[:, None], va, vb)
+    nv = np.sqrt(np.maximum(na, nb))[:, None]
+    v = np.divide(v, nv, out=np.tile([1.0, 0.0], (m, 1)), where=nv > 1e-300)
+    # (v_x, v_y) are graph coordinates: the 3-D tangent (v_x, v_y, D v_x + E v_y) projects on
+    # the vertex's tangent plane as v_x b1 + v_y b2, renormalised by the caller.
+    return k1, k2, v
+
+
+METHODS = ("quadric", "lsq", "taubin")
+
+
 def principal_curvatures(
     points: np.ndarray,
     topo: MeshTopology,
     normals: np.ndarray,
     vertices: np.ndarray | None = None,
     edge_weights: np.ndarray | None = None,
+    *,
+    method: str = "quadric",
+    rings: int = 2,
+    smooth_rings: int = 0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Principal curvatures and directions from Taubin's tensor, reduced to the tangent plane.
+    """Principal curvatures and directions at some vertices.
 
-    The 3x3 tensor is projected on a tangent basis first: its normal eigenvector (eigenvalue
-    ~0) would otherwise be picked as a "principal direction". Eq. 6 maps the tangent-plane
-    eigenvalues ``m1 >= m2`` to ``k1 = 3 m1 - m2``, ``k2 = 3 m2 - m1``.
+    Methods (accuracy and cost measured by ``scripts/bench_curvature.py``):
+
+    * ``"quadric"`` (default): least-squares height quadric over the ``rings``-ring of
+      face-sharing neighbours in the vertex's tangent frame, curvatures from its shape operator.
+    * ``"lsq"``: the 2x2 tangent tensor fitted in least squares to eq. 8's normal curvatures
+      toward the face-sharing 1-ring (quad diagonals included); no patch, so the cheapest and
+      the most local (a crease one ring away does not leak in), but sensitive to noise.
+    * ``"taubin"``: Taubin's integral tensor (eq. 7) over the umbrella with eq. 6's eigenvalue
+      map; biased on quad grids (eq. 6 assumes many umbrella directions).
+
+    ``smooth_rings > 0`` then averages the 3x3 tensor ``k1 d1 d1^T + k2 d2 d2^T`` over that many
+    face-sharing rings and re-projects it onto each vertex's tangent plane (denoising, at the
+    cost of blurring sharp features).
 
     Parameters
     ----------
     points : (N, 3) float
     topo : MeshTopology
-    normals : (N, 3) float, unit
+    normals : (N, 3) float, unit (zero rows allowed: the vertex then gets some valid output)
     vertices : (M,) int, optional (default all)
-    edge_weights : (E,) float, optional (default the per-edge face areas)
+    edge_weights : (E,) float, optional
+        Taubin's per-edge weights (default the per-edge face areas); ``"taubin"`` only.
+    method : {"quadric", "lsq", "taubin"}
+    rings : int
+        Fit neighbourhood of ``"quadric"`` (>= 1; 1 suffices on quads, 2 on triangles).
+    smooth_rings : int
+        Tensor averaging radius, 0 for none.
 
     Returns
     -------
-    k1, k2 : (M,) float64, ``k1 >= k2`` (positive concave, see module docstring)
-    d1, d2 : (M, 3) float64 unit tangent directions of ``k1`` and ``k2``
+    k1, k2 : (M,) float64, ``k1 >= k2``, in 1/length (positive concave, see module docstring)
+    d1, d2 : (M, 3) float64 unit tangent directions of ``k1`` and ``k2``, ``d2 = n x d1``
     """
-    from .normals import face_areas
-
-    if vertices is None:
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    if rings < 1 or smooth_rings < 0:
+        raise ValueError(f"rings must be >= 1 and smooth_rings >= 0, got {rings}, {smooth_rings}")
+    points = np.asarray(points, dtype=np.float64)
+    normals = np.asarray(normals, dtype=np.float64)
+    all_vertices = vertices is None
+    if all_vertices:
         vertices = np.arange(topo.n_vertices)
     vertices = np.asarray(vertices, dtype=np.int64)
-    if edge_weights is None:
-        edge_weights = topo.edge_face_areas(face_areas(points, topo))
-    m3 = taubin_tensor(points, topo, normals, vertices, edge_weights)
-    b1, b2 = tangent_basis(normals[vertices])
-    a = np.einsum("mi,mij,mj->m", b1, m3, b1)
-    b = np.einsum("mi,mij,mj->m", b1, m3, b2)
-    c = np.einsum("mi,mij,mj->m", b2, m3, b2)
-    m1, m2, v = eig_sym2(a, b, c)
+    if smooth_rings:
+        # Estimate on the smoothing neighbourhood of the requested vertices, then average.
+        owner, j = ring_samples(topo, vertices, smooth_rings)
+        support = np.arange(topo.n_vertices) if all_vertices else np.unique(j)
+        k1, k2, d1, d2 = principal_curvatures(
+            points, topo, normals, support, edge_weights, method=method, rings=rings
+        )
+        t3 = k1[:, None, None] * d1[:, :, None] * d1[:, None, :]
+        t3 += k2[:, None, None] * d2[:, :, None] * d2[:, None, :]
+        pos = np.searchsorted(support, j)
+        cnt = np.bincount(owner, minlength=vertices.size).astype(np.float64)
+        m3 = _segment_sum(owner, t3[pos], vertices.size) / np.maximum(cnt, 1.0)[:, None, None]
+        b1, b2 = tangent_basis(normals[vertices])
+        a = np.einsum("mi,mij,mj->m", b1, m3, b1)
+        b = np.einsum("mi,mij,mj->m", b1, m3, b2)
+        c = np.einsum("mi,mij,mj->m", b2, m3, b2)
+        k1, k2, v = eig_sym2(a, b, c)
+    else:
+        b1, b2 = tangent_basis(normals[vertices])
+        if method == "taubin":
+            k1, k2, v = _taubin_2x2(points, topo, normals, vertices, edge_weights, b1, b2)
+        elif method == "lsq":
+            k1, k2, v = _normal_lsq_2x2(points, topo, normals, vertices, b1, b2)
+        else:
+            k1, k2, v = _quadric_2x2(points, topo, normals, vertices, b1, b2, rings)
     d1 = v[:, :1] * b1 + v[:, 1:] * b2
-    d2 = -v[:, 1:] * b1 + v[:, :1] * b2
-    return 3.0 * m1 - m2, 3.0 * m2 - m1, d1, d2
+    d1 /= np.maximum(np.linalg.norm(d1, axis=1, keepdims=True), 1e-300)
+    d2 = np.cross(normals[vertices], d1)
+    nd2 = np.linalg.norm(d2, axis=1, keepdims=True)
+    d2 = np.divide(d2, nd2, out=-v[:, 1:] * b1 + v[:, :1] * b2, where=nd2 > 0.5)
+    return k1, k2, d1, d2

@@ -1,0 +1,93 @@
+"""The render farm's frame grammar: ``1001-1100``, ``1001-1100x2``, ``1001,1005,1010-1020``.
+
+A comma-separated list of items; each item is a frame ``F``, a range ``A-B`` (both ends
+included) or a stepped range ``A-BxS``. Frames may be negative (``-10--1``) or fractional
+(``1001.5``, USD sub-frame time codes). A small parser of our own: the VFX libraries for this
+(e.g. ``fileseq``) target integer file-sequence frames and would add a dependency for 30 lines.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterable
+
+__all__ = ["parse_frames", "format_frames", "format_frame"]
+
+_NUM = r"-?\d+(?:\.\d+)?"
+_ITEM = re.compile(rf"^(?P<a>{_NUM})(?:-(?P<b>{_NUM})(?:x(?P<s>\d+(?:\.\d+)?))?)?$")
+# Guard against "1-1000000000" typos building a huge list.
+MAX_FRAMES = 1_000_000
+
+
+def parse_frames(text: str) -> list[float]:
+    """Parse a frame list into sorted, unique time codes.
+
+    Parameters
+    ----------
+    text : str
+        E.g. ``"1001-1100x2"`` or ``"1001,1005,1010-1020"``. Spaces are ignored.
+
+    Returns
+    -------
+    list of float
+        Ascending, without duplicates.
+
+    Raises
+    ------
+    ValueError
+        With the offending item quoted.
+    """
+    if not text or not text.strip():
+        raise ValueError("empty frame list")
+    out: set[float] = set()
+    for raw in text.replace(" ", "").split(","):
+        m = _ITEM.match(raw)
+        if not m:
+            raise ValueError(
+                f"cannot parse frame item {raw!r} in {text!r} "
+                "(expected F, A-B or A-BxSTEP, comma-separated)"
+            )
+        a = float(m["a"])
+        if m["b"] is None:
+            out.add(a)
+            continue
+        b = float(m["b"])
+        step = float(m["s"]) if m["s"] is not None else 1.0
+        if b < a:
+            raise ValueError(f"frame range {raw!r} runs backwards")
+        if step <= 0:
+            raise ValueError(f"frame step in {raw!r} must be > 0")
+        n = int((b - a) / step + 1e-9) + 1
+        if len(out) + n > MAX_FRAMES:
+            raise ValueError(f"frame list {text!r} names more than {MAX_FRAMES} frames")
+        out.update(a + i * step for i in range(n))
+    return sorted(out)
+
+
+def format_frame(t: float) -> str:
+    """``1001.0 -> "1001"``, ``1001.5 -> "1001.5"``."""
+    return str(int(t)) if float(t).is_integer() else f"{t:g}"
+
+
+def format_frames(times: Iterable[float]) -> str:
+    """Compress time codes into the grammar: runs of constant integer step become ``A-BxS``.
+
+    ``parse_frames(format_frames(ts)) == sorted(set(ts))`` for integer frames.
+    """
+    ts = sorted(set(float(t) for t in times))
+    items: list[str] = []
+    i = 0
+    while i < len(ts):
+        j = i
+        if i + 1 < len(ts) and (ts[i + 1] - ts[i]).is_integer():
+            step = ts[i + 1] - ts[i]
+            while j + 1 < len(ts) and ts[j + 1] - ts[j] == step:
+                j += 1
+        if j - i >= 2 or (j - i == 1 and step == 1):
+            suffix = "" if step == 1 else f"x{format_frame(step)}"
+            items.append(f"{format_frame(ts[i])}-{format_frame(ts[j])}{suffix}")
+            i = j + 1
+        else:
+            items.append(format_frame(ts[i]))
+            i += 1
+    return ",".join(items)

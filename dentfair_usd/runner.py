@@ -1,0 +1,375 @@
+"""Orchestration: the fix job, its executors (in-process, local processes, Dask) and progress.
+
+Frames go to workers that each open the stage by path (USD objects do not pickle), build one
+:class:`~dentfair_usd.core.DentFairer` per mesh and reuse it for every frame they get. Results
+come back as float32 arrays and are written by one writer in frame order, so the output does
+not depend on the number of workers. This module imports no ``pxr`` at import time: a spawned
+worker must set ``PXR_WORK_THREAD_LIMIT`` before ``pxr`` loads.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections import deque
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from . import __version__
+from .frames import format_frames
+
+__all__ = [
+    "FixRequest",
+    "FrameOutput",
+    "FixSummary",
+    "run_fix",
+    "run_merge",
+    "process_frame",
+    "default_workers",
+]
+
+ProgressFn = Callable[[int, int], None]
+
+
+@dataclass(frozen=True)
+class FixRequest:
+    """One ``dentfair fix`` run.
+
+    Attributes
+    ----------
+    input, output : str
+        Input stage; override layer to write (``.usdc``/``.usda``/``.usd``).
+    prims : tuple of str
+        Meshes to fix; empty: every mesh with ``DentFairAPI``.
+    frames : list of float, optional
+        Time codes; ``None``: every authored sample.
+    overrides : dict
+        ``DentFairOptions`` keywords from the command line (``None`` = not given).
+    workers : int
+        Local processes; 1 runs in this process.
+    scheduler : str, optional
+        Dask distributed scheduler address (needs the ``dask`` extra).
+    composed : str, optional
+        Also write a stage ``subLayers = [OVERRIDE, INPUT]`` here.
+    report_dir : str, optional
+        Also write ``report.json`` and ``report.html`` here.
+    """
+
+    input: str
+    output: str
+    prims: tuple[str, ...] = ()
+    frames: list[float] | None = None
+    overrides: dict[str, Any] = field(default_factory=dict)
+    workers: int = 1
+    scheduler: str | None = None
+    composed: str | None = None
+    report_dir: str | None = None
+    flush_bytes: int = 64 << 20
+
+
+@dataclass(frozen=True)
+class FrameOutput:
+    """One mesh at one frame, as sent back by a worker.
+
+    Attributes
+    ----------
+    path : str
+    time : float or None
+        ``None``: the default value.
+    points : (N, 3) float32
+    n_seeds : int
+    max_correction : float
+        Largest displacement, in stage units.
+    rms_correction : float
+        RMS displacement over vertices with envelope > 0.
+    moved : int
+        Vertices that moved.
+    """
+
+    path: str
+    time: float | None
+    points: np.ndarray
+    n_seeds: int
+    max_correction: float
+    rms_correction: float
+    moved: int
+
+
+@dataclass
+class FixSummary:
+    """What a fix run did; ``stats[mesh]`` lists per-frame figures in frame order."""
+
+    input: str
+    output: str
+    composed: str | None
+    report_dir: str | None
+    frames: int
+    stats: dict[str, list[dict[str, Any]]]
+    settings: dict[str, dict[str, Any]]
+    seconds: float
+
+    @property
+    def max_correction(self) -> float:
+        return max((s["max_correction"] for v in self.stats.values() for s in v), default=0.0)
+
+
+def default_workers() -> int:
+    """One worker per CPU available to this process."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+# --- worker side ------------------------------------------------------------------------------
+
+_STATE: dict[str, Any] = {"reader": None, "fairers": {}}
+# One USD work thread per worker process (the processes are the parallelism), without the
+# banner Tf prints when an env setting differs from its default.
+_WORKER_ENV = {"PXR_WORK_THREAD_LIMIT": "1", "TF_ENV_SETTING_ALERTS_ENABLED": "0"}
+
+
+def _init_worker() -> None:
+    """Process-pool initialiser: one USD work thread per process, schema registered."""
+    os.environ.update(_WORKER_ENV)
+    import dentfair_usd.usd  # noqa: F401  (registers DentFairAPI before any stage opens)
+
+
+def _reader(input_path: str):
+    from .usd.reading import FrameReader
+
+    r = _STATE["reader"]
+    if r is None or r.input_path != input_path:
+        r = FrameReader(input_path)
+        _STATE["reader"] = r
+        _STATE["fairers"] = {}
+    return r
+
+
+def process_frame(input_path: str, t: float | None, plans: Sequence[Any]) -> list[FrameOutput]:
+    """Fix every mesh of ``plans`` at time ``t``; runs in a worker (or in process).
+
+    The stage and each mesh's ``DentFairer`` are cached per process and reused across frames.
+    """
+    from .core import DentFairer
+
+    reader = _reader(input_path)
+    out = []
+    for plan in plans:
+        key = (plan.path, plan.options, plan.left_handed)
+        fairer = _STATE["fairers"].get(key)
+        if fairer is None:
+            counts, indices = reader.topology(plan)
+            fairer = DentFairer(counts, indices, plan.n_points, plan.options,
+                                left_handed=plan.left_handed)
+            _STATE["fairers"][key] = fairer
+        pts, env = reader.read(plan, t)
+        res = fairer.fix(pts, env)
+        fixed = res.points.astype(np.float32)
+        delta = np.linalg.norm(fixed.astype(np.float64) - pts, axis=1)
+        inside = env > 0
+        rms = float(np.sqrt(np.mean(delta[inside] ** 2))) if inside.any() else 0.0
+        out.append(FrameOutput(plan.path, t, fixed, int(res.n_seeds), float(res.max_correction),
+                               rms, int(np.count_nonzero(delta))))
+    return out
+
+
+# --- executors --------------------------------------------------------------------------------
+
+Task = tuple[str, "float | None", tuple]
+
+
+def _in_process(tasks: list[Task]) -> Iterator[list[FrameOutput]]:
+    for task in tasks:
+        yield process_frame(*task)
+
+
+def _local_pool(tasks: list[Task], workers: int) -> Iterator[list[FrameOutput]]:
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    # Spawned children copy os.environ at start: set the limit before they import pxr (the
+    # initialiser sets it too, for start methods that fork).
+    old = {k: os.environ.get(k) for k in _WORKER_ENV}
+    os.environ.update(_WORKER_ENV)
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
+                               initializer=_init_worker)
+    try:
+        yield from _windowed(tasks, lambda task: pool.submit(process_frame, *task), 2 * workers)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _dask(tasks: list[Task], address: str) -> Iterator[list[FrameOutput]]:
+    from .usd.errors import DentFairInputError
+
+    try:
+        from distributed import Client
+    except ImportError:
+        raise DentFairInputError(
+            "--scheduler needs Dask distributed: pip install 'dentfair-usd[dask]'"
+        ) from None
+    try:
+        client = Client(address, timeout="20s")
+    except (OSError, TimeoutError) as exc:
+        raise DentFairInputError(f"cannot reach the Dask scheduler {address!r}: {exc}") from None
+    try:
+        n = max(1, len(client.scheduler_info().get("workers", {})))
+        yield from _windowed(tasks, lambda task: client.submit(process_frame, *task, pure=False),
+                             2 * n)
+    finally:
+        client.close()
+
+
+def _windowed(tasks: list[Task], submit: Callable[[Task], Any],
+              window: int) -> Iterator[list[FrameOutput]]:
+    """Keep at most ``window`` tasks in flight; yield results in submission (frame) order, so
+    memory holds a bounded number of frames whatever the length of the shot."""
+    pending: deque = deque()
+    it = iter(tasks)
+    try:
+        for task in it:
+            pending.append(submit(task))
+            if len(pending) >= window:
+                yield pending.popleft().result()
+        while pending:
+            yield pending.popleft().result()
+    finally:
+        for fut in pending:
+            fut.cancel()
+
+
+def _executor(tasks: list[Task], workers: int, scheduler: str | None):
+    if scheduler:
+        return _dask(tasks, scheduler)
+    if workers <= 1 or len(tasks) <= 1:
+        return _in_process(tasks)
+    return _local_pool(tasks, min(workers, len(tasks)))
+
+
+# --- jobs -------------------------------------------------------------------------------------
+
+def _settings_record(plans) -> dict[str, dict[str, Any]]:
+    return {p.path: p.options.as_dict() for p in plans}
+
+
+def run_fix(req: FixRequest, progress: ProgressFn | None = None) -> FixSummary:
+    """Run a fix job end to end; raises ``DentFairInputError`` for bad input (no output left).
+
+    Returns
+    -------
+    FixSummary
+    """
+    from .usd.errors import DentFairInputError
+    from .usd.reading import open_stage, plan_meshes
+    from .usd.writing import OverrideWriter, check_output_path, write_composed_stage
+
+    t0 = time.perf_counter()
+    stage = open_stage(req.input)
+    input_path = stage.GetRootLayer().realPath or os.path.abspath(req.input)
+    output = check_output_path(req.output, inputs=[input_path])
+    composed = None
+    if req.composed:
+        composed = check_output_path(req.composed, inputs=[input_path], what="--stage")
+        if composed == output:
+            raise DentFairInputError("--stage must differ from the override layer (-o)",
+                                     file=req.composed)
+    if req.workers < 1:
+        raise DentFairInputError(f"--workers must be >= 1, got {req.workers}")
+    plans = plan_meshes(stage, req.prims, req.frames, req.overrides)
+    # One task per time code, holding every mesh sampled there; the default time goes first.
+    by_time: dict[float | None, list] = {}
+    for plan in plans:
+        for t in plan.times:
+            by_time.setdefault(t, []).append(plan)
+    times = sorted(by_time, key=lambda t: (t is not None, t or 0.0))
+    tasks: list[Task] = [(input_path, t, tuple(by_time[t])) for t in times]
+    stats: dict[str, list[dict[str, Any]]] = {p.path: [] for p in plans}
+    settings = _settings_record(plans)
+    all_times = [t for t in times if t is not None]
+    with OverrideWriter(output, stage.GetRootLayer(), [p.path for p in plans],
+                        req.flush_bytes) as writer:
+        for done, outputs in enumerate(_executor(tasks, req.workers, req.scheduler), 1):
+            for o in outputs:
+                writer.set_points(o.path, o.time, o.points)
+                stats[o.path].append({
+                    "frame": o.time, "n_seeds": o.n_seeds, "max_correction": o.max_correction,
+                    "rms_correction": o.rms_correction, "moved": o.moved,
+                })
+            if progress:
+                progress(done, len(tasks))
+        writer.commit(_layer_record(input_path, all_times, settings, stats))
+    if composed:
+        write_composed_stage(composed, output, stage)
+    if req.report_dir:
+        from .report import write_report
+
+        write_report(req.report_dir, input_path, output, stats, settings)
+    return FixSummary(req.input, output, composed, req.report_dir, len(times), stats, settings,
+                      time.perf_counter() - t0)
+
+
+def _layer_record(input_path: str, times: list[float], settings: dict,
+                  stats: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
+    """``customLayerData`` of an override: tool, version, input, frames, settings, and the
+    per-frame seed counts and corrections (for ``dentfair report``)."""
+    per_mesh = {}
+    for path, rows in stats.items():
+        per_mesh[path] = {
+            "settings": settings[path],
+            # A mesh without samples has one default-time row and no frames.
+            "frames": [r["frame"] for r in rows if r["frame"] is not None],
+            "nSeeds": [r["n_seeds"] for r in rows],
+            "maxCorrection": [r["max_correction"] for r in rows],
+        }
+    return {"dentfair": {
+        "tool": "dentfair-usd",
+        "version": __version__,
+        "input": input_path,
+        "frames": format_frames(times) if times else "default",
+        "meshes": per_mesh,
+    }}
+
+
+def run_merge(chunks: Sequence[str], output: str) -> str:
+    """``dentfair merge``: join chunk override layers; their per-mesh records are combined."""
+    from pxr import Sdf
+
+    from .usd.errors import DentFairInputError
+    from .usd.writing import check_output_path, copy_override_layers
+
+    if not chunks:
+        raise DentFairInputError("merge needs at least one override layer")
+    for c in chunks:
+        if not os.path.isfile(c):
+            raise DentFairInputError("override layer does not exist", file=c)
+    out = check_output_path(output, inputs=list(chunks))
+    meshes: dict[str, dict[str, Any]] = {}
+    record: dict[str, Any] = {}
+    for c in chunks:
+        lay = Sdf.Layer.FindOrOpen(c)
+        data = dict(lay.customLayerData.get("dentfair", {})) if lay else {}
+        record = record or {k: v for k, v in data.items() if k != "meshes"}
+        for path, m in dict(data.get("meshes", {})).items():
+            acc = meshes.setdefault(path, {"settings": dict(m.get("settings", {})),
+                                           "frames": [], "nSeeds": [], "maxCorrection": []})
+            for key in ("frames", "nSeeds", "maxCorrection"):
+                acc[key] = list(acc[key]) + list(m.get(key, []))
+    for m in meshes.values():  # frame order across chunks
+        if len(m["frames"]) == len(m["nSeeds"]):
+            order = np.argsort(np.asarray(m["frames"], dtype=float), kind="stable")
+            for key in ("frames", "nSeeds", "maxCorrection"):
+                m[key] = [m[key][i] for i in order]
+    all_frames = sorted({f for m in meshes.values() for f in m["frames"]})
+    if record or meshes:
+        record = record | {"meshes": meshes, "frames": format_frames(all_frames) or "default"}
+    return copy_override_layers(list(chunks), out,
+                                custom_layer_data={"dentfair": record} if record else None)

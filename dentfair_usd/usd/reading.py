@@ -1,0 +1,335 @@
+"""Reading meshes to fix from a composed stage: selection, checks, per-frame points and envelope.
+
+Everything is read through the composed stage, so a shot that references the asset (topology,
+envelope, ``DentFairAPI``) and sublayers the cache (points samples) works as it composes. Every
+problem with the input raises :class:`DentFairInputError` naming the file, prim and frame.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from pxr import Sdf, Tf, Usd, UsdGeom
+
+from ..core.options import DentFairOptions
+from ..frames import format_frames
+from .errors import DentFairInputError
+from .schema import ENVELOPE_PRIMVAR, SCHEMA_NAME, has_api, read_schema_settings
+
+__all__ = [
+    "MeshPlan",
+    "open_stage",
+    "select_meshes",
+    "plan_mesh",
+    "plan_meshes",
+    "time_code",
+    "read_points",
+    "read_envelope",
+    "read_topology",
+    "FrameReader",
+]
+
+
+def time_code(t: float | None) -> Usd.TimeCode:
+    """``None`` is the default time (a mesh with no time samples)."""
+    return Usd.TimeCode.Default() if t is None else Usd.TimeCode(t)
+
+
+@dataclass(frozen=True)
+class MeshPlan:
+    """What to do with one mesh; small and picklable (topology is re-read by each worker).
+
+    Attributes
+    ----------
+    path : str
+        Prim path in the input stage's namespace.
+    n_points, n_faces : int
+    left_handed : bool
+        ``orientation == "leftHanded"``.
+    options : DentFairOptions
+        Schema settings overridden by the command line.
+    times : tuple of (float or None)
+        Processed time codes, ascending; ``(None,)`` for a mesh with only a default value.
+    envelope_varies : bool
+        The envelope primvar (or its indices) is time-sampled.
+    settings_source : dict
+        Which option came from where (``"schema"`` or ``"cli"``), for the layer's record.
+    """
+
+    path: str
+    n_points: int
+    n_faces: int
+    left_handed: bool
+    options: DentFairOptions
+    times: tuple[float | None, ...]
+    envelope_varies: bool
+    settings_source: dict[str, str] = field(default_factory=dict)
+
+
+def open_stage(path: str | os.PathLike) -> Usd.Stage:
+    """Open a stage (all payloads loaded); a missing or non-USD file is an input error."""
+    path = os.fspath(path)
+    if not os.path.exists(path):
+        raise DentFairInputError("input file does not exist", file=path)
+    if os.path.isdir(path):
+        raise DentFairInputError("input is a folder, not a USD file", file=path)
+    if Sdf.FileFormat.FindByExtension(os.path.splitext(path)[1].lstrip(".") or "?") is None:
+        raise DentFairInputError("not a USD file (unknown extension)", file=path)
+    try:
+        stage = Usd.Stage.Open(path, Usd.Stage.LoadAll)
+    except Tf.ErrorException as exc:
+        msg = " ".join(str(exc).split())
+        raise DentFairInputError(f"not a readable USD file ({msg[:300]})", file=path) from None
+    if stage is None:
+        raise DentFairInputError("not a readable USD file", file=path)
+    return stage
+
+
+def _file(stage: Usd.Stage) -> str:
+    return stage.GetRootLayer().realPath or stage.GetRootLayer().identifier
+
+
+def select_meshes(stage: Usd.Stage, prim_paths: list[str] | tuple[str, ...] = ()) -> list[Usd.Prim]:
+    """The named prims (each must be a ``UsdGeom.Mesh``), or every mesh with ``DentFairAPI``."""
+    file = _file(stage)
+    if prim_paths:
+        out = []
+        for p in prim_paths:
+            if not Sdf.Path.IsValidPathString(p) or not Sdf.Path(p).IsAbsolutePath():
+                raise DentFairInputError("not a valid absolute prim path", file=file, prim=p)
+            prim = stage.GetPrimAtPath(p)
+            if not prim:
+                raise DentFairInputError("no such prim on the stage", file=file, prim=p)
+            if not prim.IsA(UsdGeom.Mesh):
+                kind = prim.GetTypeName() or "typeless prim"
+                raise DentFairInputError(f"is a {kind}, not a UsdGeom.Mesh", file=file, prim=p)
+            out.append(prim)
+        return out
+    out = [p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh) and has_api(p)]
+    if not out:
+        raise DentFairInputError(
+            f"no UsdGeom.Mesh with {SCHEMA_NAME} on the stage "
+            "(apply it with 'dentfair setup', or name meshes with --prim)",
+            file=file,
+        )
+    return out
+
+
+def read_topology(prim: Usd.Prim, t: float | None) -> tuple[np.ndarray, np.ndarray]:
+    """``(faceVertexCounts, faceVertexIndices)`` at time ``t`` as int arrays (views of Vt)."""
+    mesh = UsdGeom.Mesh(prim)
+    tc = time_code(t)
+    counts = mesh.GetFaceVertexCountsAttr().Get(tc)
+    indices = mesh.GetFaceVertexIndicesAttr().Get(tc)
+    return (np.asarray(counts if counts is not None else [], dtype=np.int32),
+            np.asarray(indices if indices is not None else [], dtype=np.int32))
+
+
+def read_points(prim: Usd.Prim, t: float | None, n_points: int | None = None,
+                file: str | None = None) -> np.ndarray:
+    """Points at time ``t``: an (N, 3) float32 view of the Vt array (no copy)."""
+    value = UsdGeom.Mesh(prim).GetPointsAttr().Get(time_code(t))
+    if value is None:
+        raise DentFairInputError("mesh has no points value", file=file, prim=str(prim.GetPath()),
+                                 frame=_fr(t))
+    pts = np.asarray(value)
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        pts = pts.reshape(-1, 3)
+    if n_points is not None and len(pts) != n_points:
+        raise DentFairInputError(
+            f"points has {len(pts)} entries but the mesh had {n_points} (topology changed?)",
+            file=file, prim=str(prim.GetPath()), frame=_fr(t),
+        )
+    return pts
+
+
+def _fr(t: float | None) -> float:
+    return float("nan") if t is None else t  # NaN prints as "default time"
+
+
+def _envelope_primvar(prim: Usd.Prim, file: str) -> UsdGeom.Primvar:
+    pv = UsdGeom.PrimvarsAPI(prim).GetPrimvar(ENVELOPE_PRIMVAR)
+    path = str(prim.GetPath())
+    if not pv or not pv.HasValue():
+        raise DentFairInputError(
+            f"mesh has no envelope primvar primvars:{ENVELOPE_PRIMVAR} "
+            "(paint one, or author a constant one with 'dentfair setup')",
+            file=file, prim=path,
+        )
+    if pv.GetTypeName().scalarType not in (Sdf.ValueTypeNames.Float, Sdf.ValueTypeNames.Double,
+                                           Sdf.ValueTypeNames.Half) or not pv.GetTypeName().isArray:
+        raise DentFairInputError(
+            f"envelope primvar has type {pv.GetTypeName()}, expected float[]", file=file, prim=path
+        )
+    interp = pv.GetInterpolation()
+    if interp != UsdGeom.Tokens.vertex:
+        raise DentFairInputError(
+            f"envelope primvar has {interp!r} interpolation, expected 'vertex'",
+            file=file, prim=path,
+        )
+    return pv
+
+
+def read_envelope(prim: Usd.Prim, t: float | None, n_points: int, file: str) -> np.ndarray:
+    """The envelope at time ``t`` as (N,) float32, flattened if indexed, checked in [0, 1]."""
+    pv = _envelope_primvar(prim, file)
+    value = pv.ComputeFlattened(time_code(t))
+    path = str(prim.GetPath())
+    if value is None:
+        raise DentFairInputError("envelope primvar has no value", file=file, prim=path,
+                                 frame=_fr(t))
+    env = np.asarray(value, dtype=np.float32)
+    if env.shape != (n_points,):
+        raise DentFairInputError(
+            f"envelope has {env.size} values but the mesh has {n_points} points",
+            file=file, prim=path, frame=_fr(t),
+        )
+    if not np.all(np.isfinite(env)) or (env.size and (env.min() < 0 or env.max() > 1)):
+        raise DentFairInputError(
+            f"envelope values must lie in [0, 1], got [{np.nanmin(env):g}, {np.nanmax(env):g}]",
+            file=file, prim=path, frame=_fr(t),
+        )
+    return env
+
+
+def _check_topology(prim: Usd.Prim, times: list[float | None], file: str) -> tuple[int, int]:
+    """Topology must not vary over ``times``; returns ``(n_points, n_faces)``."""
+    mesh = UsdGeom.Mesh(prim)
+    path = str(prim.GetPath())
+    counts, indices = read_topology(prim, times[0])
+    if counts.size == 0:
+        raise DentFairInputError("mesh has no faceVertexCounts", file=file, prim=path)
+    if int(counts.sum()) != indices.size or np.any(counts < 3):
+        raise DentFairInputError(
+            "faceVertexCounts and faceVertexIndices disagree (or a face has < 3 vertices)",
+            file=file, prim=path, frame=_fr(times[0]),
+        )
+    varying = (mesh.GetFaceVertexCountsAttr().ValueMightBeTimeVarying()
+               or mesh.GetFaceVertexIndicesAttr().ValueMightBeTimeVarying())
+    if varying:
+        for t in times[1:]:
+            c, i = read_topology(prim, t)
+            if not (np.array_equal(c, counts) and np.array_equal(i, indices)):
+                raise DentFairInputError(
+                    "topology (faceVertexCounts/faceVertexIndices) changes between frames "
+                    f"{_fmt(times[0])} and {_fmt(t)}; it must stay constant over the processed "
+                    "frames", file=file, prim=path, frame=_fr(t),
+                )
+    n_points = len(read_points(prim, times[0], file=file))
+    if indices.size and (indices.min() < 0 or indices.max() >= n_points):
+        raise DentFairInputError(
+            f"faceVertexIndices reach point {int(indices.max())} but the mesh has "
+            f"{n_points} points",
+            file=file, prim=path, frame=_fr(times[0]),
+        )
+    return n_points, int(counts.size)
+
+
+def _fmt(t: float | None) -> str:
+    return "default" if t is None else format_frames([t])
+
+
+def plan_mesh(
+    stage: Usd.Stage,
+    prim: Usd.Prim,
+    frames: list[float] | None = None,
+    overrides: dict[str, Any] | None = None,
+) -> MeshPlan:
+    """Check one mesh and decide its frames and settings.
+
+    Parameters
+    ----------
+    frames : list of float, optional
+        Requested time codes; ``None`` means every authored time sample of ``points``.
+    overrides : dict, optional
+        ``DentFairOptions`` keywords from the command line (``None`` values ignored); they win
+        over the prim's ``dentfair:`` attributes.
+    """
+    file = _file(stage)
+    path = str(prim.GetPath())
+    samples = UsdGeom.Mesh(prim).GetPointsAttr().GetTimeSamples()
+    if frames is None:
+        times: list[float | None] = list(samples) if samples else [None]
+    else:
+        if not samples:
+            raise DentFairInputError(
+                f"--frames {format_frames(frames)} names no authored frame: points has no time "
+                "samples (run without --frames to fix its default value)", file=file, prim=path,
+            )
+        authored = set(samples)
+        times = [t for t in frames if t in authored]
+        if not times:
+            raise DentFairInputError(
+                f"--frames {format_frames(frames)} names no authored frame; points has samples "
+                f"at {format_frames(samples)}", file=file, prim=path,
+            )
+    n_points, n_faces = _check_topology(prim, times, file)
+    pv = _envelope_primvar(prim, file)
+    read_envelope(prim, times[0], n_points, file)
+    indices_attr = pv.GetIndicesAttr()
+    envelope_varies = bool(pv.ValueMightBeTimeVarying()
+                           or (indices_attr and indices_attr.ValueMightBeTimeVarying()))
+    schema = read_schema_settings(prim)
+    cli = {k: v for k, v in (overrides or {}).items() if v is not None}
+    source = {k: "schema" for k in schema} | {k: "cli" for k in cli}
+    try:
+        options = DentFairOptions.from_kwargs(**(schema | cli))
+    except (ValueError, TypeError) as exc:
+        raise DentFairInputError(f"bad settings: {exc}", file=file, prim=path) from None
+    orientation = UsdGeom.Mesh(prim).GetOrientationAttr().Get()
+    return MeshPlan(
+        path=path,
+        n_points=n_points,
+        n_faces=n_faces,
+        left_handed=orientation == UsdGeom.Tokens.leftHanded,
+        options=options,
+        times=tuple(times),
+        envelope_varies=envelope_varies,
+        settings_source=source,
+    )
+
+
+def plan_meshes(
+    stage: Usd.Stage,
+    prim_paths: list[str] | tuple[str, ...] = (),
+    frames: list[float] | None = None,
+    overrides: dict[str, Any] | None = None,
+) -> list[MeshPlan]:
+    """:func:`select_meshes` then :func:`plan_mesh` for each."""
+    return [plan_mesh(stage, p, frames, overrides) for p in select_meshes(stage, prim_paths)]
+
+
+class FrameReader:
+    """Per-process reader of one input stage (workers open the stage by path: USD objects do
+    not pickle). Caches each mesh's prim and its envelope when that is not time-sampled."""
+
+    def __init__(self, input_path: str) -> None:
+        self.input_path = input_path
+        self.stage = open_stage(input_path)
+        self._static_env: dict[str, np.ndarray] = {}
+
+    def prim(self, path: str) -> Usd.Prim:
+        prim = self.stage.GetPrimAtPath(path)
+        if not prim:
+            raise DentFairInputError("prim disappeared from the stage", file=self.input_path,
+                                     prim=path)
+        return prim
+
+    def topology(self, plan: MeshPlan) -> tuple[np.ndarray, np.ndarray]:
+        return read_topology(self.prim(plan.path), plan.times[0])
+
+    def read(self, plan: MeshPlan, t: float | None) -> tuple[np.ndarray, np.ndarray]:
+        """``(points (N, 3) float32, envelope (N,) float32)`` of ``plan``'s mesh at ``t``."""
+        prim = self.prim(plan.path)
+        pts = read_points(prim, t, plan.n_points, self.input_path)
+        if plan.envelope_varies:
+            env = read_envelope(prim, t, plan.n_points, self.input_path)
+        else:
+            env = self._static_env.get(plan.path)
+            if env is None:
+                env = read_envelope(prim, t, plan.n_points, self.input_path)
+                self._static_env[plan.path] = env
+        return pts, env

@@ -299,8 +299,10 @@ def _quadric_2x2(points, topo, normals, vertices, b1, b2, rings):
     ).reshape(m, 6, 6)
     atb = mom[:, 15:]
     # Ridge: keeps boundary, isolated and collapsed neighbourhoods solvable (it pulls the fit
-    # toward a flat patch) while costing ~1e-6 relative on a well-sampled one.
-    ata += (1e-6 * np.maximum(cnt, 1.0))[:, None, None] * np.eye(6)
+    # toward a flat patch) while costing ~1e-6 relative on a well-sampled one. The xy term's
+    # half weight makes the penalty A^2 + B^2/2 + C^2 + D^2 + E^2 + F^2 invariant under a
+    # rotation of the tangent basis, so results do not depend on the arbitrary b1.
+    ata += (1e-6 * np.maximum(cnt, 1.0))[:, None, None] * np.diag([1.0, 0.5, 1.0, 1.0, 1.0, 1.0])
     ca, cb, cc, cd, ce, _ = np.linalg.solve(ata, atb[..., None])[..., 0].T
     fxx, fxy, fyy = 2.0 * ca / rho, cb / rho, 2.0 * cc / rho
     # Shape operator of the graph: first form I = [[E, F], [F, G]], second II = Hess / w.

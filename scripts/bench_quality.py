@@ -13,10 +13,13 @@ does not show here.
 
 Metrics are those of ``DESIGN.md`` pooled over all frames of a case (``core/metrics.py``);
 the ``input (D)`` row is the dented input itself (ratios 1 by definition, its angle deviation
-is the reference). One extra column, ``slide/edge``: RMS over e>0 of the tangential part of
-P - T in mean edge lengths (the normal residual cannot see vertices sliding along the
-surface; the jitter can). ``ms/frame`` is the wall time of the per-frame call (set-up, done once per
-mesh, excluded); ``--stages`` rows time the whole CLI run, Python start-up and USD I/O included.
+is the reference). Two extra columns: ``slide/edge``, the RMS over e>0 of the tangential part
+of P - T in mean edge lengths (the normal residual cannot see vertices sliding along the
+surface; the jitter can), and ``n-jitter``, the jitter ratio of the normal component
+``(P - T) . n_T`` alone, which tells popping of the surface from vertices sliding along it.
+``--per-frame`` adds each method's normal residual ratio frame by frame. ``ms/frame`` is the
+wall time of the per-frame call (set-up, done once per mesh, excluded); ``--stages`` rows time
+the whole CLI run, Python start-up and USD I/O included.
 
 Usage::
 
@@ -50,6 +53,7 @@ if str(REPO) not in sys.path:  # run from a checkout without installing
 
 from dentfair_usd.core import cases as case_lib  # noqa: E402
 from dentfair_usd.core import metrics  # noqa: E402
+from dentfair_usd.core.normals import vertex_normals  # noqa: E402
 from dentfair_usd.core.options import DentFairOptions  # noqa: E402
 from dentfair_usd.core.pipeline import DentFairer, remove_dents  # noqa: E402
 from dentfair_usd.core.topology import MeshTopology  # noqa: E402
@@ -64,6 +68,7 @@ COLUMNS = (
     ("angle_deviation_deg", "angle dev deg", "{:.3f}"),
     ("tangential_drift_edges", "slide/edge", "{:.3f}"),
     ("temporal_jitter_ratio", "jitter", "{:.3f}"),
+    ("normal_jitter_ratio", "n-jitter", "{:.3f}"),
     ("ms_per_frame", "ms/frame", "{:.1f}"),
 )
 
@@ -130,7 +135,9 @@ def mean_edge_length(points: np.ndarray, topo: MeshTopology) -> float:
 def quality(
     P: np.ndarray, T: np.ndarray, D: np.ndarray, envelope: np.ndarray, topo: MeshTopology
 ) -> dict[str, float | None]:
-    """Every DESIGN.md metric, pooled over the frames of (F, N, 3) stacks."""
+    """Every DESIGN.md metric, pooled over the frames of (F, N, 3) stacks, and diagnostics."""
+    normals = np.stack([vertex_normals(t, topo) for t in T])
+    many = len(P) >= 3
     return {
         "normal_residual_ratio": metrics.normal_residual_ratio(P, T, D, envelope, topo),
         "max_ratio": metrics.max_ratio(P, T, D, envelope, topo),
@@ -139,8 +146,15 @@ def quality(
         "tangential_drift_edges": metrics.tangential_drift(P, T, envelope, topo)
         / mean_edge_length(T[0], topo),
         "temporal_jitter_ratio": (
-            metrics.temporal_jitter_ratio(P, T, D, envelope) if len(P) >= 3 else None
+            metrics.temporal_jitter_ratio(P, T, D, envelope) if many else None
         ),
+        "normal_jitter_ratio": (
+            metrics.temporal_jitter_ratio(P, T, D, envelope, normals=normals) if many else None
+        ),
+        "per_frame_normal_residual_ratio": [
+            metrics.normal_residual_ratio(p, t, d, e, topo)
+            for p, t, d, e in zip(P, T, D, np.broadcast_to(envelope, P.shape[:2]), strict=True)
+        ],
     }
 
 
@@ -336,6 +350,18 @@ def text_table(title: str, rows: list[dict], label: str = "method") -> str:
     return "\n".join([title, line(head), line(["-" * w for w in widths]), *map(line, body)])
 
 
+def per_frame_table(rows: list[dict]) -> str:
+    """Normal residual ratio per frame, one line per method."""
+    width = max(len(r["method"]) for r in rows)
+    out = ["normal residual ratio per frame:"]
+    for r in rows:
+        vals = r.get("per_frame_normal_residual_ratio")
+        if vals is None or r["method"] == "input (D)":
+            continue
+        out.append(f"  {r['method'].ljust(width)}  " + " ".join(_fmt(v, "{:.2f}") for v in vals))
+    return "\n".join(out)
+
+
 def markdown_table(results: list[dict], stages: list[dict]) -> str:
     head = ["case", "method"] + [h for _, h, _ in COLUMNS]
     lines = ["| " + " | ".join(head) + " |", "|" + "|".join(["---"] * 2 + ["---:"] *
@@ -372,6 +398,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="also run sample_stages/NAME.usda (with NAME.truth.usda) via the CLI")
     ap.add_argument("--stage-dir", type=Path, default=REPO / "sample_stages")
     ap.add_argument("--no-cases", action="store_true", help="skip the in-code cases")
+    ap.add_argument("--per-frame", action="store_true",
+                    help="also print every method's normal residual ratio frame by frame")
     ap.add_argument("--export", type=Path, metavar="DIR",
                     help="write the selected cases as DIR/NAME.usda + NAME.truth.usda and stop")
     args = ap.parse_args(argv)
@@ -393,6 +421,8 @@ def main(argv: list[str] | None = None) -> int:
                      f"{res['n_frames']} frames, mode {res['mode']}, "
                      f"{100 * res['painted']:.0f}% painted -- {res['description']}")
             print(text_table(title, res["rows"]), flush=True)
+            if args.per_frame:
+                print(per_frame_table(res["rows"]), flush=True)
 
     stages: list[dict] = []
     if args.stages:

@@ -231,7 +231,8 @@ def angle_deviation(
 
 
 def temporal_jitter_ratio(
-    P_frames: np.ndarray, T_frames: np.ndarray, D_frames: np.ndarray, envelope: np.ndarray
+    P_frames: np.ndarray, T_frames: np.ndarray, D_frames: np.ndarray, envelope: np.ndarray,
+    normals: np.ndarray | None = None,
 ) -> float:
     """RMS over t and e > 0 of the second time difference of ``P - T``, over the same for D.
 
@@ -243,6 +244,9 @@ def temporal_jitter_ratio(
     ----------
     P_frames, T_frames, D_frames : (F, N, 3) float, F >= 3, frames equally spaced
     envelope : (N,) or (F, N) float
+    normals : (F, N, 3) float, optional
+        If given (unit normals of T per frame), ``X`` is first reduced to its component
+        ``X . n``: the jitter of the normal residual alone, without tangential sliding.
 
     Returns
     -------
@@ -262,8 +266,14 @@ def temporal_jitter_ratio(
     if p.shape[0] < 3:
         raise ValueError(f"temporal jitter needs at least 3 frames, got {p.shape[0]}")
     m = _mask(envelope, p.shape[0], p.shape[1], inside=True)[1:-1]
+    if normals is not None:
+        n = np.asarray(normals, dtype=np.float64)
+        if n.shape != p.shape:
+            raise ValueError(f"normals must have shape {p.shape}, got {n.shape}")
 
     def rms_d2(x: np.ndarray) -> float:
+        if normals is not None:
+            x = np.einsum("fnc,fnc->fn", x, n)[..., None]
         d2 = x[2:] - 2.0 * x[1:-1] + x[:-2]
         sq = np.einsum("fnc,fnc->fn", d2, d2)[m]
         return float(np.sqrt(sq.mean())) if sq.size else 0.0

@@ -219,6 +219,19 @@ def test_temporal_jitter_is_relative_to_truth_and_masked():
     assert metrics.temporal_jitter_ratio(P, T, D, e) == pytest.approx(0.5, abs=1e-12)
 
 
+def test_temporal_jitter_normal_component_ignores_sliding():
+    T = _one_vertex([0, 0, 0])
+    D = np.zeros((3, 1, 3))
+    D[1, 0, 2] = -0.2  # a dent along the normal (+z) appearing for one frame
+    P = np.zeros((3, 1, 3))
+    P[1, 0] = [0.7, 0.0, -0.1]  # half the normal residual, plus a large slide
+    n = np.broadcast_to([0.0, 0.0, 1.0], P.shape)
+    assert metrics.temporal_jitter_ratio(P, T, D, np.ones(1), normals=n) == pytest.approx(0.5)
+    assert metrics.temporal_jitter_ratio(P, T, D, np.ones(1)) > 3.0
+    with pytest.raises(ValueError, match="normals"):
+        metrics.temporal_jitter_ratio(P, T, D, np.ones(1), normals=n[:2])
+
+
 def test_temporal_jitter_needs_three_frames():
     two = _one_vertex([0, 1])
     with pytest.raises(ValueError, match="3 frames"):

@@ -35,8 +35,14 @@ class DentFairOptions:
         Rings of averaging of the fast curvature before seeds are picked; guards against noise.
     direction_iterations : int >= 0
         Sweeps of the sign-invariant relaxation of the direction field (seeds locked).
-    anisotropy : float > 0
-        Exponent ``p`` of the edge weight ``f(i, j) = |t_i . e_ij|^p``.
+    seed_anchor : float > 0
+        How strongly seeds hold their own direction during the relaxation, relative to their
+        neighbours (``inf`` locks them, as the paper does; finite values let noisy seeds agree).
+    anisotropy : float in (0, 1]
+        Coupling along the valley relative to across it (1 is isotropic smoothing).
+    zone_width : float >= 0
+        Radius of the fairing zone around the seeds, in the dent's half-widths (read from the
+        curvature profile); 0 fairs every painted vertex the front reaches.
     order : {1, 2}
         1: the paper's eq. 3 operator (converges to a straight chord across the dent);
         2: the operator applied twice, which fills the dent to the surrounding curvature.
@@ -53,9 +59,11 @@ class DentFairOptions:
     method: str = "dentfair"
     strength: float = 1.0
     seed_threshold: float = 3.0
-    curvature_smoothing: int = 2
+    curvature_smoothing: int = 3
     direction_iterations: int = 20
-    anisotropy: float = 2.0
+    seed_anchor: float = 1.0
+    anisotropy: float = 0.01
+    zone_width: float = 4.0
     order: int = 2
     iterations: int = 0
     blend_iterations: int = 0
@@ -68,14 +76,20 @@ class DentFairOptions:
             raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
         if not 0.0 <= float(self.strength) <= 1.0:
             raise ValueError(f"strength must be in [0, 1], got {self.strength}")
-        for name in ("seed_threshold", "anisotropy"):
-            if not float(getattr(self, name)) > 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if not float(self.seed_threshold) > 0:
+            raise ValueError(f"seed_threshold must be > 0, got {self.seed_threshold}")
+        if not float(self.seed_anchor) > 0:
+            raise ValueError(f"seed_anchor must be > 0, got {self.seed_anchor}")
+        if not 0.0 < float(self.anisotropy) <= 1.0:
+            raise ValueError(f"anisotropy must be in (0, 1], got {self.anisotropy}")
+        if not float(self.zone_width) >= 0:
+            raise ValueError(f"zone_width must be >= 0, got {self.zone_width}")
         for name in ("curvature_smoothing", "direction_iterations", "iterations",
                      "blend_iterations"):
             if int(getattr(self, name)) != getattr(self, name) or getattr(self, name) < 0:
                 raise ValueError(f"{name} must be a whole number >= 0, got {getattr(self, name)}")
-        if int(self.baseline_iterations) != self.baseline_iterations or self.baseline_iterations < 1:
+        n_base = self.baseline_iterations
+        if int(n_base) != n_base or n_base < 1:
             raise ValueError(f"baseline_iterations must be >= 1, got {self.baseline_iterations}")
         if self.order not in (1, 2):
             raise ValueError(f"order must be 1 or 2, got {self.order}")

@@ -1,0 +1,518 @@
+"""Anisotropic fairing guided by the direction across the dent (paper eq. 3), per frame.
+
+The steps of the paper, one function each:
+:func:`anisotropic_weights` (``f(i, j)``), :func:`anisotropic_operator` (eq. 3's averaging),
+:func:`solve_fairing` (its converged fixed point, or that of the operator applied twice),
+:func:`explicit_fairing` (the paper's finite sweeps), :func:`blend` (step 7), and
+:func:`dentfair_frame`, which runs them all on one frame.
+
+Everything per frame happens on a :class:`Region`: the painted vertices, the ring around them
+and the faces touching them, renumbered once per mesh so each frame's cost follows the painted
+area, not the mesh.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .curvature import fast_curvature, principal_curvatures
+from .directions import (
+    TangentFrames,
+    directions_to_field,
+    field_to_directions,
+    propagate_directions,
+    relax_directions,
+)
+from .normals import face_areas, vertex_normals
+from .options import DentFairOptions
+from .seeds import select_seeds
+from .topology import MeshTopology
+
+__all__ = [
+    "Region",
+    "RegionCache",
+    "anisotropic_weights",
+    "anisotropic_operator",
+    "solve_fairing",
+    "explicit_fairing",
+    "blend",
+    "dentfair_frame",
+]
+
+
+class Region:
+    """The painted region of a mesh with two layers of fixed vertices around it, renumbered.
+
+    Local vertex order: the region's vertices (``n_region``); then the other vertices of the
+    faces touching the region (the *ring*; region + ring is the *domain*, ``n_domain``); then
+    the other vertices of the faces touching the domain. The local :class:`MeshTopology` holds
+    exactly the faces touching the domain, so normals, umbrellas and FEM rows of domain
+    vertices are complete, which is all the order-2 operator needs.
+
+    Parameters
+    ----------
+    topo : MeshTopology
+        The whole mesh.
+    mask : (N,) bool
+        Region vertices (envelope > 0).
+    """
+
+    def __init__(self, topo: MeshTopology, mask: np.ndarray) -> None:
+        region = np.flatnonzero(mask)
+        ring = np.setdiff1d(_face_ring(topo, mask), region)
+        domain = np.zeros(topo.n_vertices, dtype=bool)
+        domain[region] = True
+        domain[ring] = True
+        outer = np.setdiff1d(_face_ring(topo, domain), np.flatnonzero(domain))
+        self.vertices = np.concatenate([region, ring, outer]).astype(np.int64)
+        self.n_region = int(region.size)
+        self.n_domain = int(region.size + ring.size)
+        g2l = np.full(topo.n_vertices, -1, dtype=np.int64)
+        g2l[self.vertices] = np.arange(self.vertices.size)
+        corners = domain[topo.face_vertex_indices]
+        face_mask = np.bincount(topo.corner_face[corners], minlength=topo.n_faces) > 0
+        keep = face_mask[topo.corner_face]
+        self.topology = MeshTopology(
+            self.vertices.size,
+            topo.face_vertex_counts[face_mask],
+            g2l[topo.face_vertex_indices[keep]],
+        )
+        t = self.topology
+        rows, cols = t.umbrella_rows, t.umbrella_indices
+        reg = (rows < self.n_region) & (cols < self.n_region)
+        self.region_adjacency = sp.csr_matrix(
+            (np.ones(int(reg.sum())), (rows[reg], cols[reg])),
+            shape=(self.n_region, self.n_region),
+        )
+        self.fem_triangles, self.fem_weights = fem_triangles(t)
+
+
+def _face_ring(topo: MeshTopology, mask: np.ndarray) -> np.ndarray:
+    """Vertices of every face that touches a masked vertex (the mask included)."""
+    touching = np.bincount(
+        topo.corner_face[mask[topo.face_vertex_indices]], minlength=topo.n_faces
+    ) > 0
+    return np.unique(topo.face_vertex_indices[touching[topo.corner_face]])
+
+
+class RegionCache:
+    """Regions of one mesh keyed by their vertex mask (an envelope rarely changes support)."""
+
+    def __init__(self, topo: MeshTopology, size: int = 4) -> None:
+        self.topo = topo
+        self.size = size
+        self._cache: OrderedDict[bytes, Region] = OrderedDict()
+
+    def get(self, mask: np.ndarray) -> Region:
+        key = np.packbits(mask).tobytes()
+        region = self._cache.get(key)
+        if region is None:
+            region = Region(self.topo, mask)
+            self._cache[key] = region
+            if len(self._cache) > self.size:
+                self._cache.popitem(last=False)
+        else:
+            self._cache.move_to_end(key)
+        return region
+
+
+def fem_triangles(topo: MeshTopology) -> tuple[np.ndarray, np.ndarray]:
+    """Triangles for the finite-element operators, free of a diagonal bias on quads.
+
+    A quad is split along both diagonals (four triangles, each weighted 1/2), so a direction
+    field at 45 degrees to the grid sees the same stencil as one along it; triangles are kept;
+    n-gons are fanned.
+
+    Returns
+    -------
+    triangles : (T, 3) int64 vertex indices
+    weights : (T,) float64 area weights
+    """
+    counts = topo.face_vertex_counts
+    idx = topo.face_vertex_indices
+    quads = np.flatnonzero(counts == 4)
+    o = topo.face_offsets[quads]
+    q = idx[np.stack([o, o + 1, o + 2, o + 3], axis=1)]
+    split = np.concatenate([q[:, [0, 1, 2]], q[:, [0, 2, 3]], q[:, [1, 2, 3]], q[:, [1, 3, 0]]])
+    fan = topo.triangle_corners[counts[topo.triangle_face] != 4]
+    tris = np.concatenate([split, idx[fan]]).astype(np.int64)
+    weights = np.concatenate([np.full(len(split), 0.5), np.ones(len(fan))])
+    return tris, weights
+
+
+def diffusion_tensors(
+    directions: np.ndarray, coherence: np.ndarray, normals: np.ndarray, anisotropy: float
+) -> np.ndarray:
+    """Per-vertex tangent diffusion tensors that smooth across the dent, not along it.
+
+    ``D_i = (1 - a) (c_i t_i t_i^T + (1 - c_i) P_i / 2) + a P_i / 2`` with ``P_i`` the tangent
+    projector, ``t_i`` the direction across the dent, ``c_i`` its coherence and ``a`` the
+    along-valley coupling (``anisotropy``; 1 is isotropic). Trace 1 everywhere.
+
+    Parameters
+    ----------
+    directions : (M, 3) float, unit tangent
+    coherence : (M,) float in [0, 1]
+    normals : (M, 3) float, unit
+    anisotropy : float in (0, 1]
+
+    Returns
+    -------
+    (M, 3, 3) float64
+    """
+    proj = np.eye(3)[None] - normals[:, :, None] * normals[:, None, :]
+    tt = directions[:, :, None] * directions[:, None, :]
+    c = coherence[:, None, None]
+    return (1.0 - anisotropy) * (c * tt + (1.0 - c) * 0.5 * proj) + anisotropy * 0.5 * proj
+
+
+def anisotropic_stiffness(
+    points: np.ndarray,
+    triangles: np.ndarray,
+    tri_weights: np.ndarray,
+    tensors: np.ndarray,
+) -> tuple[sp.csr_matrix, np.ndarray]:
+    """Linear-FEM stiffness ``K_ij = sum_f A_f grad(phi_i) . D_f grad(phi_j)`` and lumped mass.
+
+    ``D_f`` is the mean of the three vertex tensors projected on the face plane. ``-M^-1 K``
+    is a consistent anisotropic Laplacian on any triangulation: unlike umbrella weights it has
+    no first-order drift on irregular or diagonally split meshes.
+
+    Parameters
+    ----------
+    points : (M, 3) float
+    triangles : (T, 3) int
+    tri_weights : (T,) float
+    tensors : (M, 3, 3) float, from :func:`diffusion_tensors`
+
+    Returns
+    -------
+    K : (M, M) CSR, symmetric positive semi-definite
+    mass : (M,) float64 lumped vertex areas
+    """
+    m = points.shape[0]
+    a, b, c = (points[triangles[:, k]] for k in range(3))
+    nrm = np.cross(b - a, c - a)
+    area2 = np.linalg.norm(nrm, axis=1)
+    ok = area2 > 0
+    nh = np.divide(nrm, area2[:, None], out=np.zeros_like(nrm), where=ok[:, None])
+    proj = np.eye(3)[None] - nh[:, :, None] * nh[:, None, :]
+    d = tensors[triangles].mean(axis=1)
+    d = proj @ d @ proj
+    # grad(phi_k) = (n x e_k) / (2A), e_k the edge opposite vertex k.
+    rot = np.stack([np.cross(nh, c - b), np.cross(nh, a - c), np.cross(nh, b - a)], axis=1)
+    drot = np.einsum("tij,tkj->tki", d, rot)
+    coef = np.divide(tri_weights, 2.0 * area2, out=np.zeros_like(area2), where=ok)
+    local = coef[:, None, None] * np.einsum("tki,tli->tkl", rot, drot)  # (T, 3, 3)
+    rows = np.repeat(triangles, 3, axis=1).ravel()
+    cols = np.tile(triangles, (1, 3)).ravel()
+    k = sp.csr_matrix((local.ravel(), (rows, cols)), shape=(m, m))
+    mass = np.bincount(triangles.ravel(), weights=np.repeat(tri_weights * area2 / 6.0, 3),
+                       minlength=m)
+    return k, mass
+
+
+def solve_fairing(
+    stiffness: sp.csr_matrix, mass: np.ndarray, points: np.ndarray, free: np.ndarray,
+    order: int = 2,
+) -> np.ndarray:
+    """Converged anisotropic fairing: ``(K (M^-1 K)^(order-1) x)_U = 0``, others held.
+
+    Order 1 is eq. 3 run to convergence (across the dent it tends to a straight chord).
+    Order 2, the default, also matches the surroundings' slope on both sides, filling the dent
+    to the surrounding curvature. Both systems are symmetric positive definite on ``U``.
+
+    Parameters
+    ----------
+    stiffness : (M, M) sparse, from :func:`anisotropic_stiffness`
+    mass : (M,) float
+    points : (M, 3) float
+    free : (M,) bool
+        The unknowns ``U``; their faces' and, for order 2, their neighbours' faces must be
+        complete in the matrix.
+    order : {1, 2}
+
+    Returns
+    -------
+    (M, 3) float64: ``points`` with the free rows replaced.
+    """
+    k_u = stiffness[free]
+    if order == 1:
+        system = k_u
+    else:
+        inv = np.divide(1.0, mass, out=np.zeros_like(mass), where=mass > 0)
+        system = (k_u @ sp.diags(inv) @ stiffness).tocsr()
+    a = system[:, free].tocsc()
+    b = -(system[:, ~free] @ points[~free])
+    x = spla.splu(a, permc_spec="MMD_AT_PLUS_A").solve(b)
+    out = np.array(points, dtype=np.float64)
+    out[free] = x
+    return out
+
+
+def anisotropic_weights(
+    points: np.ndarray,
+    normals: np.ndarray,
+    directions: np.ndarray,
+    coherence: np.ndarray,
+    rows: np.ndarray,
+    cols: np.ndarray,
+    anisotropy: float = 0.01,
+) -> np.ndarray:
+    """The paper's umbrella weights ``f(i, j)`` of eq. 3 from the alignment of ``p_i p_j``.
+
+    ``f = (1 - a) (c_i cos^2 + (1 - c_i) / 2) + a / 2`` with ``cos = |t_i . e_ij|`` for the
+    unit edge ``e_ij`` projected on the tangent plane at ``p_i``, ``c_i`` the field's coherence
+    and ``a`` the along-valley coupling (as in :func:`diffusion_tensors`). Squaring keeps every
+    weight positive: a signed dot product nearly cancels around a vertex.
+
+    Parameters
+    ----------
+    points, normals, directions : (M, 3) float
+    coherence : (M,) float in [0, 1]
+    rows, cols : (Q,) int
+        Umbrella entries ``(i, j)``.
+    anisotropy : float in (0, 1]
+
+    Returns
+    -------
+    (Q,) float64, > 0.
+    """
+    e = points[cols] - points[rows]
+    n = normals[rows]
+    e = e - np.einsum("ij,ij->i", e, n)[:, None] * n
+    length = np.linalg.norm(e, axis=1)
+    cos = np.abs(np.einsum("ij,ij->i", e, directions[rows])) / np.maximum(length, 1e-300)
+    c = coherence[rows]
+    along = c * np.minimum(cos, 1.0) ** 2 + (1.0 - c) * 0.5
+    return (1.0 - anisotropy) * along + 0.5 * anisotropy
+
+
+def anisotropic_operator(
+    weights: np.ndarray, rows: np.ndarray, cols: np.ndarray, n_rows: int, n_cols: int
+) -> sp.csr_matrix:
+    """Eq. 3's averaging as a matrix: ``(L x)_i = sum_j f_ij (x_j - x_i) / sum_j f_ij``.
+
+    Returns
+    -------
+    (n_rows, n_cols) CSR matrix (rows without entries are zero).
+    """
+    wsum = np.bincount(rows, weights=weights, minlength=n_rows)
+    w = weights / wsum[rows]
+    off = sp.csr_matrix((w, (rows, cols)), shape=(n_rows, n_cols))
+    diag = sp.csr_matrix(
+        (-(wsum > 0).astype(np.float64), (np.arange(n_rows), np.arange(n_rows))),
+        shape=(n_rows, n_cols),
+    )
+    return (off + diag).tocsr()
+
+
+def explicit_fairing(
+    operator: sp.csr_matrix,
+    points: np.ndarray,
+    envelope: np.ndarray,
+    iterations: int,
+    order: int = 1,
+) -> np.ndarray:
+    """The paper's finite sweeps of eq. 3: ``p <- p + e (L p)``, the envelope as step size.
+
+    For ``order=2`` a sweep is ``p <- p - (e / 4) L(L p)`` (stable for the normalised ``L``).
+
+    Parameters
+    ----------
+    operator : (M, M) sparse
+    points : (M, 3) float
+    envelope : (M,) float in [0, 1], 0 outside the free set
+    iterations : int
+
+    Returns
+    -------
+    (M, 3) float64
+    """
+    p = np.array(points, dtype=np.float64)
+    step = np.asarray(envelope, dtype=np.float64)[:, None]
+    for _ in range(int(iterations)):
+        lp = operator @ p
+        p += step * lp if order == 1 else -0.25 * step * (operator @ lp)
+    return p
+
+
+def blend(
+    points: np.ndarray, topo: MeshTopology, envelope: np.ndarray, iterations: int,
+    n_rows: int,
+) -> np.ndarray:
+    """Paper step 7: plain umbrella sweeps, envelope-scaled, to join the pulled area smoothly.
+
+    Parameters
+    ----------
+    points : (M, 3) float
+    topo : MeshTopology
+    envelope : (M,) float; vertices with 0 do not move
+    iterations : int
+    n_rows : int
+        Only vertices ``< n_rows`` (whose umbrellas are complete) may move.
+
+    Returns
+    -------
+    (M, 3) float64
+    """
+    p = np.array(points, dtype=np.float64)
+    if iterations <= 0:
+        return p
+    from .smoothing import umbrella_operator
+
+    avg = umbrella_operator(topo)[:n_rows]
+    step = np.asarray(envelope, dtype=np.float64)[:n_rows, None]
+    for _ in range(int(iterations)):
+        p[:n_rows] += step * (avg @ p - p[:n_rows])
+    return p
+
+
+def dent_zone(
+    ring: np.ndarray,
+    curvature: np.ndarray,
+    adjacency: sp.csr_matrix,
+    seeds: np.ndarray,
+    sign: int,
+    width: float,
+) -> np.ndarray:
+    """The vertices the dent occupies: grown from the seeds to ``width`` of its half-widths.
+
+    The half-width ``sigma`` (in rings) is read off the curvature profile: the valley floor
+    stays concave out to its inflection, where the ring-mean curvature first drops to the
+    region's median; ``sigma`` is the seed band's own half-width plus the rings out to the
+    inflection. For a Gaussian cross-section that is one standard deviation, and
+    ``width = 4`` takes everything the dent moved by more than 0.03 % of its depth.
+
+    Parameters
+    ----------
+    ring : (M,) int
+        Ring number from the seeds, -1 unreached.
+    curvature : (M,) float
+        Smoothed fast curvature over the same vertices.
+    adjacency : (M, M) sparse
+        Umbrella graph of the same vertices.
+    seeds : (S,) int
+    sign : {+1, -1}
+        +1 for valleys (dents), -1 for ridges (wrinkles).
+    width : float
+        Zone radius in half-widths; 0 takes every reached vertex.
+
+    Returns
+    -------
+    (M,) bool
+    """
+    reached = ring >= 0
+    if width <= 0 or not reached.any():
+        return reached
+    excess = sign * (curvature - np.median(curvature[reached]))
+    r = ring[reached]
+    mean = np.bincount(r, weights=excess[reached]) / np.maximum(np.bincount(r), 1)
+    below = np.flatnonzero(mean[1:] <= 0)
+    if below.size == 0:
+        return reached
+    inflection = int(below[0]) + 1
+    # The seed band's half-width: how many erosions it survives.
+    band = np.zeros(ring.size, dtype=bool)
+    band[seeds] = True
+    deg = np.asarray(adjacency.sum(axis=1)).ravel()
+    half = 0
+    while band.any():
+        band &= (adjacency @ band.astype(np.float64)) >= deg
+        half += 1
+    sigma = half - 1 + inflection
+    return reached & (ring <= int(np.ceil(width * sigma)) - (half - 1))
+
+
+def dentfair_frame(
+    points: np.ndarray,
+    envelope: np.ndarray,
+    topo: MeshTopology,
+    options: DentFairOptions,
+    regions: RegionCache,
+    *,
+    left_handed: bool = False,
+) -> tuple[np.ndarray, int]:
+    """Remove dents from one frame with the seed's method (paper steps 1-7).
+
+    Parameters
+    ----------
+    points : (N, 3) float64
+    envelope : (N,) float64 in [0, 1] (strength already applied)
+    topo : MeshTopology
+    options : DentFairOptions
+    regions : RegionCache
+    left_handed : bool
+
+    Returns
+    -------
+    fixed : (N, 3) float64
+        A new array; rows outside the region are copies of ``points``.
+    n_seeds : int
+    """
+    out = np.array(points, dtype=np.float64)
+    region = regions.get(envelope > 0)
+    sub = region.topology
+    nr, m = region.n_region, region.vertices.size
+    p = out[region.vertices]
+    e = envelope[region.vertices]
+    normals = vertex_normals(p, sub, left_handed=left_handed)
+
+    # Step 2: fast curvature, seeds on the valley (or ridge).
+    k = fast_curvature(p, sub, normals)[:nr]
+    edges = sub.edges
+    h = float(np.median(np.linalg.norm(p[edges[:, 0]] - p[edges[:, 1]], axis=1)))
+    seeds, kind = select_seeds(
+        k, region.region_adjacency, options.mode, options.seed_threshold,
+        options.curvature_smoothing, floor=1e-3 / max(h, 1e-300),
+    )
+    if seeds.size == 0:
+        return out, 0
+
+    # Step 3: precise curvature at the seeds; the direction across the valley.
+    weights = sub.edge_face_areas(face_areas(p, sub))
+    _, _, d1, d2 = principal_curvatures(p, sub, normals, seeds, weights)
+    seed_dirs = np.where((kind > 0)[:, None], d1, d2)
+
+    # Steps 4-5: advancing front, then sign-invariant relaxation with the seeds locked.
+    frames = TangentFrames(normals, sub.umbrella_rows, sub.umbrella_indices)
+    z_seed = directions_to_field(seed_dirs, frames.b1[seeds], frames.b2[seeds])
+    field, ring = propagate_directions(frames, m, seeds, z_seed)
+    locked = np.zeros(m, dtype=bool)
+    locked[seeds] = True
+    field = relax_directions(frames, field, locked, options.direction_iterations,
+                             options.seed_anchor)
+    directions = field_to_directions(field, frames.b1, frames.b2)
+    coherence = np.abs(field)
+
+    # The unknowns: the dent's zone inside the region.
+    from .seeds import graph_average
+
+    ks = graph_average(k, region.region_adjacency, options.curvature_smoothing)
+    sign = 1 if kind[0] > 0 else -1
+    free = np.zeros(m, dtype=bool)
+    free[:nr] = dent_zone(ring[:nr], ks, region.region_adjacency, seeds, sign,
+                          options.zone_width)
+
+    # Step 6: anisotropic relaxation.
+    if options.iterations > 0:
+        rows, cols = sub.umbrella_rows, sub.umbrella_indices
+        f = anisotropic_weights(p, normals, directions, coherence, rows, cols,
+                                options.anisotropy)
+        op = anisotropic_operator(f, rows, cols, m, m)
+        fixed = explicit_fairing(op, p, np.where(free, e, 0.0), options.iterations,
+                                 options.order)
+    else:
+        tensors = diffusion_tensors(directions, coherence, normals, options.anisotropy)
+        stiff, mass = anisotropic_stiffness(p, region.fem_triangles, region.fem_weights, tensors)
+        solved = solve_fairing(stiff, mass, p, free, options.order)
+        fixed = p + np.where(free, e, 0.0)[:, None] * (solved - p)
+
+    # Step 7: blend the pulled area into the rest.
+    fixed = blend(fixed, sub, np.where(free, e, 0.0), options.blend_iterations, nr)
+    out[region.vertices[:nr]] = fixed[:nr]
+    return out, int(seeds.size)

@@ -1,0 +1,168 @@
+import numpy as np
+import pytest
+
+from dentfair_usd.core import synthetic
+from dentfair_usd.core.fairing import (
+    Region,
+    anisotropic_operator,
+    anisotropic_stiffness,
+    anisotropic_weights,
+    blend,
+    dent_zone,
+    diffusion_tensors,
+    explicit_fairing,
+    fem_triangles,
+    solve_fairing,
+)
+from dentfair_usd.core.normals import vertex_normals
+from dentfair_usd.core.topology import MeshTopology
+
+
+def _sheet(triangles=False):
+    p, c, i = synthetic.sheet(21, 21, 2.0, triangles=triangles)
+    return p, MeshTopology(len(p), c, i)
+
+
+def test_fem_triangles_split_quads_both_ways():
+    p, topo = _sheet()
+    tris, w = fem_triangles(topo)
+    assert len(tris) == 4 * topo.n_faces and np.allclose(w, 0.5)
+    # Weighted triangle area equals the polygon area.
+    a = 0.5 * np.linalg.norm(np.cross(p[tris[:, 1]] - p[tris[:, 0]], p[tris[:, 2]] - p[tris[:, 0]]),
+                             axis=1)
+    assert np.isclose((w * a).sum(), 4.0)
+
+
+@pytest.mark.parametrize("triangles", [False, True])
+def test_stiffness_annihilates_linear_functions_and_is_symmetric(triangles):
+    p, topo = _sheet(triangles)
+    n = vertex_normals(p, topo)
+    rng = np.random.default_rng(0)
+    t = rng.normal(size=p.shape)
+    t -= np.einsum("ij,ij->i", t, n)[:, None] * n
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    tris, w = fem_triangles(topo)
+    k, mass = anisotropic_stiffness(p, tris, w, diffusion_tensors(t, np.ones(len(p)), n, 0.01))
+    assert abs(k - k.T).max() < 1e-12
+    np.testing.assert_allclose(k @ np.ones(len(p)), 0.0, atol=1e-12)  # constants: any field
+    assert np.isclose(mass.sum(), 4.0)
+    # With a constant tensor, linear functions are harmonic at interior vertices.
+    x_dir = np.tile([1.0, 0.0, 0.0], (len(p), 1))
+    k, _ = anisotropic_stiffness(p, tris, w, diffusion_tensors(x_dir, np.ones(len(p)), n, 0.01))
+    lin = p @ np.array([0.3, -1.2, 0.0]) + 0.7
+    interior = ~topo.boundary_vertices
+    np.testing.assert_allclose((k @ lin)[interior], 0.0, atol=1e-12)
+
+
+def test_diffusion_tensor_is_anisotropic_and_tangent():
+    n = np.array([[0.0, 0.0, 1.0]])
+    t = np.array([[1.0, 0.0, 0.0]])
+    d = diffusion_tensors(t, np.ones(1), n, 0.01)[0]
+    assert np.isclose(np.trace(d), 1.0)
+    assert np.allclose(d @ n[0], 0.0)
+    assert d[0, 0] / d[1, 1] > 50  # across the dent >> along it
+    iso = diffusion_tensors(t, np.zeros(1), n, 0.01)[0]  # no coherence: isotropic
+    assert np.isclose(iso[0, 0], iso[1, 1])
+
+
+def test_umbrella_weights_favour_edges_across_the_dent():
+    p, topo = _sheet()
+    n = vertex_normals(p, topo)
+    t = np.tile([1.0, 0.0, 0.0], (len(p), 1))
+    rows, cols = topo.umbrella_rows, topo.umbrella_indices
+    f = anisotropic_weights(p, n, t, np.ones(len(p)), rows, cols, 0.01)
+    along_x = np.abs(p[cols, 0] - p[rows, 0]) > 1e-9
+    assert f.min() > 0
+    assert f[along_x].min() > 50 * f[~along_x].max()
+    op = anisotropic_operator(f, rows, cols, len(p), len(p))
+    np.testing.assert_allclose(op @ np.ones(len(p)), 0.0, atol=1e-12)  # rows sum to zero
+
+
+def _trench(order):
+    """A sheet with a straight trench along y: the fill must restore the plane."""
+    p, topo = _sheet()
+    d = p.copy()
+    d[:, 2] -= 0.1 * np.exp(-0.5 * (p[:, 0] / 0.15) ** 2)
+    n = vertex_normals(d, topo)
+    t = np.tile([1.0, 0.0, 0.0], (len(p), 1))
+    tris, w = fem_triangles(topo)
+    k, mass = anisotropic_stiffness(d, tris, w, diffusion_tensors(t, np.ones(len(p)), n, 0.01))
+    free = (np.abs(p[:, 0]) < 0.7) & (np.abs(p[:, 1]) < 0.9)
+    return solve_fairing(k, mass, d, free, order), d, free
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_solve_fairing_restores_a_plane_and_keeps_fixed_vertices(order):
+    x, d, free = _trench(order)
+    # Away from the trench's ends (which run into fixed, dented vertices) the plane is back.
+    middle = free & (np.abs(d[:, 1]) < 0.5)
+    assert np.abs(x[middle, 2]).max() < 1e-3 * 0.1
+    assert np.array_equal(x[~free], d[~free])
+
+
+def test_order_two_fills_a_curved_surface_better_than_the_chord():
+    p, c, i = synthetic.cylinder(64, 41, 1.0, 2.0)
+    topo = MeshTopology(len(p), c, i)
+    n0 = vertex_normals(p, topo)
+    # A dent running along the axis: the fill must follow the circle, not its chord.
+    ang = np.arctan2(p[:, 1], p[:, 0])
+    d = p - (0.1 * np.exp(-0.5 * (ang / 0.15) ** 2))[:, None] * n0
+    n = vertex_normals(d, topo)
+    t = np.cross(n, np.tile([0.0, 0.0, 1.0], (len(p), 1)))
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    tris, w = fem_triangles(topo)
+    k, mass = anisotropic_stiffness(d, tris, w, diffusion_tensors(t, np.ones(len(p)), n, 0.01))
+    free = (np.abs(ang) < 0.5) & (p[:, 2] > 0.2) & (p[:, 2] < 1.8)
+    middle = free & (p[:, 2] > 0.5) & (p[:, 2] < 1.5)  # away from the dented ends
+    err = {o: np.abs(np.linalg.norm(solve_fairing(k, mass, d, free, o)[middle, :2], axis=1) - 1)
+           for o in (1, 2)}
+    assert err[2].max() < 0.2 * err[1].max()
+    assert err[2].max() < 0.01
+
+
+def test_explicit_fairing_moves_only_enveloped_vertices():
+    p, topo = _sheet()
+    d = p.copy()
+    d[:, 2] -= 0.1 * np.exp(-0.5 * (p[:, 0] / 0.15) ** 2)
+    n = vertex_normals(d, topo)
+    t = np.tile([1.0, 0.0, 0.0], (len(p), 1))
+    rows, cols = topo.umbrella_rows, topo.umbrella_indices
+    op = anisotropic_operator(anisotropic_weights(d, n, t, np.ones(len(p)), rows, cols),
+                              rows, cols, len(p), len(p))
+    env = np.where(np.abs(p[:, 0]) < 0.5, 1.0, 0.0)
+    x = explicit_fairing(op, d, env, 50)
+    assert np.array_equal(x[env == 0], d[env == 0])
+    assert np.abs(x[env > 0, 2]).max() < np.abs(d[env > 0, 2]).max()
+
+
+def test_blend_leaves_envelope_zero_alone():
+    p, topo = _sheet()
+    rng = np.random.default_rng(2)
+    d = p + 0.01 * rng.normal(size=p.shape)
+    env = np.where(p[:, 0] > 0, 0.5, 0.0)
+    x = blend(d, topo, env, 3, len(p))
+    assert np.array_equal(x[env == 0], d[env == 0])
+    assert not np.array_equal(x[env > 0], d[env > 0])
+
+
+def test_region_renumbers_region_then_rings(neck):
+    mask = neck.envelope > 0
+    region = Region(neck.topo, mask)
+    assert region.n_region == mask.sum()
+    assert set(region.vertices[: region.n_region]) == set(np.flatnonzero(mask))
+    # Domain vertices have complete umbrellas in the local topology.
+    dom = region.vertices[: region.n_domain]
+    assert np.array_equal(region.topology.degree[: region.n_domain], neck.topo.degree[dom])
+
+
+def test_dent_zone_grows_with_the_dent_width():
+    # A 1-D ring profile: curvature concave for the first rings, then convex, then flat.
+    import scipy.sparse as sp
+
+    def zone(half):
+        ring = np.arange(40)
+        k = np.where(ring < half, 1.0, np.where(ring < 3 * half, -0.3, 0.0))
+        adj = sp.diags([np.ones(39), np.ones(39)], [-1, 1]).tocsr()
+        return dent_zone(ring, k, adj, np.array([0]), 1, 4.0).sum()
+
+    assert zone(2) < zone(4) < zone(8)

@@ -1,0 +1,121 @@
+import numpy as np
+import pytest
+
+from dentfair_usd import DentFairer, remove_dents
+from dentfair_usd.core.normals import vertex_normals
+
+from .conftest import dented_cylinder, normal_residual_ratio
+
+
+@pytest.mark.parametrize("triangles", [False, True])
+def test_dentfair_removes_a_dent(triangles):
+    case = dented_cylinder(triangles=triangles)
+    out = remove_dents(case.dented, case.counts, case.indices, case.envelope)
+    assert normal_residual_ratio(case, out) < 0.05
+
+
+def test_wrinkle_mode_removes_a_ridge():
+    case = dented_cylinder(ridge=True)
+    out = remove_dents(case.dented, case.counts, case.indices, case.envelope, mode="wrinkle")
+    assert normal_residual_ratio(case, out) < 0.05
+
+
+def test_laplacian_shrinks_the_band_and_dentfair_does_not(neck):
+    """The paper's Figure 1b: plain smoothing shrinks the painted band of a neck."""
+    away = (neck.envelope > 0.5) & (np.abs(neck.truth[:, 2] - 1.0) > 0.4)  # no dent here
+    radius = {}
+    for method in ("laplacian", "dentfair"):
+        out = remove_dents(neck.dented, neck.counts, neck.indices, neck.envelope, method=method)
+        radius[method] = np.linalg.norm(out[away, :2], axis=1)
+    assert radius["laplacian"].max() < 1.0 - 0.005  # shrunk by more than 0.5 %
+    assert np.abs(radius["dentfair"] - 1.0).max() < 1e-3
+    assert normal_residual_ratio(neck, remove_dents(
+        neck.dented, neck.counts, neck.indices, neck.envelope, method="laplacian")) > 1.0
+
+
+@pytest.mark.parametrize("method", ["dentfair", "laplacian", "taubin"])
+def test_envelope_zero_is_bit_for_bit_and_output_is_new_float64(neck, method):
+    pts = neck.dented.astype(np.float32)
+    out = remove_dents(pts, neck.counts, neck.indices, neck.envelope, method=method)
+    assert out.dtype == np.float64 and out is not pts
+    zero = neck.envelope == 0
+    assert np.array_equal(out[zero], pts[zero].astype(np.float64))
+    assert not np.array_equal(out[~zero], pts[~zero].astype(np.float64))
+
+
+def test_empty_region_returns_the_input(neck):
+    out = remove_dents(neck.dented, neck.counts, neck.indices, np.zeros(len(neck.dented)))
+    assert np.array_equal(out, neck.dented)
+
+
+def test_clean_surface_is_left_alone(neck):
+    out = remove_dents(neck.truth, neck.counts, neck.indices, neck.envelope)
+    assert np.array_equal(out, neck.truth)
+
+
+def test_strength_scales_the_correction(neck):
+    full = remove_dents(neck.dented, neck.counts, neck.indices, neck.envelope)
+    half = remove_dents(neck.dented, neck.counts, neck.indices, neck.envelope, strength=0.5)
+    np.testing.assert_allclose(half - neck.dented, 0.5 * (full - neck.dented), atol=1e-12)
+
+
+def test_paper_finite_iterations_option_improves_the_dent(neck):
+    out = remove_dents(neck.dented, neck.counts, neck.indices, neck.envelope, iterations=200,
+                       order=1)
+    assert normal_residual_ratio(neck, out) < 0.9
+
+
+def test_fairer_reuses_topology_across_frames(neck):
+    fairer = DentFairer(neck.counts, neck.indices, len(neck.dented))
+    a = fairer.fix(neck.dented, neck.envelope)
+    b = fairer.fix(neck.dented, neck.envelope)
+    assert np.array_equal(a.points, b.points)
+    assert a.n_seeds > 0 and a.max_correction > 0.05
+    assert len(fairer._regions._cache) == 1
+
+
+def test_left_handed_flips_the_meaning_of_dent(neck):
+    # With the winding read as left-handed the dent is a ridge: dent mode leaves the crest.
+    out = remove_dents(neck.dented, neck.counts, neck.indices, neck.envelope, left_handed=True)
+    normal = remove_dents(neck.dented, neck.counts, neck.indices, neck.envelope)
+    assert not np.allclose(out, normal)
+
+
+BAD = [
+    (dict(points=np.zeros((5, 2))), "shape"),
+    (dict(points="abc"), "shape"),
+    (dict(counts=np.array([4.0])), "integers"),
+    (dict(indices=np.array([0, 1, 2, 99])), "outside"),
+    (dict(counts=np.array([3])), "sums to"),
+    (dict(nan=True), "NaN"),
+    (dict(envelope=np.ones(3)), "envelope"),
+    (dict(envelope=np.full(4, 1.5)), r"\[0, 1\]"),
+    (dict(envelope=np.full(4, np.nan)), "NaN"),
+    (dict(mode="dents"), "mode"),
+    (dict(method="smooth"), "method"),
+    (dict(bogus=1), "unknown option"),
+]
+
+
+@pytest.mark.parametrize(("change", "message"), BAD)
+def test_bad_input_raises_a_clear_value_error(change, message):
+    pts = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]])
+    args = dict(points=pts, counts=np.array([4]), indices=np.array([0, 1, 2, 3]),
+                envelope=np.ones(4), mode="dent")
+    extra = {}
+    for key, value in change.items():
+        if key == "nan":
+            args["points"] = pts.copy()
+            args["points"][2, 1] = np.nan
+        elif key in ("method", "bogus"):
+            extra[key] = value
+        else:
+            args[key] = value
+    with pytest.raises(ValueError, match=message):
+        remove_dents(args["points"], args["counts"], args["indices"], args["envelope"],
+                     mode=args["mode"], **extra)
+
+
+def test_normals_of_the_result_are_finite(neck):
+    out = remove_dents(neck.dented, neck.counts, neck.indices, neck.envelope)
+    assert np.all(np.isfinite(vertex_normals(out, neck.topo)))

@@ -164,6 +164,8 @@ METHODS = {
     "taubin": {"method": "taubin"},
     "taubin + smooth 2": {"method": "taubin", "smooth_rings": 2},
     "lsq (face 1-ring)": {"method": "lsq"},
+    "rusinkiewicz": {"method": "rusinkiewicz"},
+    "rusinkiewicz + smooth 2": {"method": "rusinkiewicz", "smooth_rings": 2},
     "quadric, 1 ring": {"method": "quadric", "rings": 1},
     "**quadric, 2 rings (default)**": {"method": "quadric", "rings": 2},
     "quadric, 3 rings": {"method": "quadric", "rings": 3},

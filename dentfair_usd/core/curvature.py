@@ -326,7 +326,88 @@ def _quadric_2x2(points, topo, normals, vertices, b1, b2, rings):
     return k1, k2, v
 
 
-METHODS = ("quadric", "lsq", "taubin")
+def _split_triangles(topo: MeshTopology) -> tuple[np.ndarray, np.ndarray]:
+    """Triangles for per-face estimates: quads split along both diagonals (weight 1/2 each, no
+    diagonal bias), other faces fanned (weight 1). Returns (T, 3) vertices and (T,) weights."""
+    counts, idx = topo.face_vertex_counts, topo.face_vertex_indices
+    quad = counts == 4
+    o = topo.face_offsets[:-1][quad]
+    q = idx[np.stack([o, o + 1, o + 2, o + 3], axis=1)]
+    split = np.concatenate([q[:, [0, 1, 2]], q[:, [0, 2, 3]], q[:, [1, 2, 3]], q[:, [1, 3, 0]]])
+    other = topo.triangles[~quad[topo.triangle_face]]
+    tris = np.concatenate([split, other]).astype(np.int64)
+    w = np.concatenate([np.full(len(split), 0.5), np.ones(len(other))])
+    return tris, w
+
+
+def _rotate_into(u: np.ndarray, v: np.ndarray, n_old: np.ndarray, n_new: np.ndarray):
+    """Rotate tangent axes (u, v) of normal ``n_old`` about ``n_old x n_new`` onto ``n_new``."""
+    ndot = np.einsum("ij,ij->i", n_old, n_new)
+    perp = n_new - ndot[:, None] * n_old
+    denom = 1.0 + ndot
+    dperp = np.divide(n_old + n_new, denom[:, None], out=np.zeros_like(n_old),
+                      where=denom[:, None] > 1e-12)
+    nu = u - dperp * np.einsum("ij,ij->i", u, perp)[:, None]
+    nv = v - dperp * np.einsum("ij,ij->i", v, perp)[:, None]
+    flip = denom <= 1e-12  # opposite normals: a half turn
+    nu[flip], nv[flip] = -u[flip], -v[flip]
+    return nu, nv
+
+
+def _rusinkiewicz_2x2(points, topo, normals, vertices, b1, b2):
+    """Rusinkiewicz (2004): per-face second fundamental form fitted to the normal differences
+    along its edges, re-expressed in each corner vertex's tangent frame, area-averaged."""
+    tris, tw = _split_triangles(topo)
+    m = vertices.size
+    pos = np.full(topo.n_vertices, -1, dtype=np.int64)
+    pos[vertices] = np.arange(m)
+    # Only the triangles touching a requested vertex (repeated requests: see the caller).
+    tris_sel = (pos[tris] >= 0).any(axis=1)
+    tris, tw = tris[tris_sel], tw[tris_sel]
+    p = points[tris]  # (T, 3, 3)
+    nrm = normals[tris]
+    e = p[:, [2, 0, 1]] - p[:, [1, 2, 0]]  # e_j = p_prev(j) - p_next(j), opposite corner j
+    dn = nrm[:, [2, 0, 1]] - nrm[:, [1, 2, 0]]
+    fn = np.cross(e[:, 0], e[:, 1])
+    area2 = np.linalg.norm(fn, axis=1)
+    fn = np.divide(fn, area2[:, None], out=np.zeros_like(fn), where=area2[:, None] > 0)
+    el = np.linalg.norm(e[:, 0], axis=1, keepdims=True)
+    t = np.divide(e[:, 0], el, out=np.zeros_like(fn), where=el > 0)
+    b = np.cross(fn, t)
+    eu, ev = np.einsum("tjk,tk->tj", e, t), np.einsum("tjk,tk->tj", e, b)
+    dnu, dnv = np.einsum("tjk,tk->tj", dn, t), np.einsum("tjk,tk->tj", dn, b)
+    # Normal equations of  [eu ev 0; 0 eu ev] [a b c]^T = [dnu; dnv]  over the three edges.
+    w00, w01, w22 = (eu * eu).sum(1), (eu * ev).sum(1), (ev * ev).sum(1)
+    ata = np.zeros((len(tris), 3, 3))
+    ata[:, 0, 0], ata[:, 0, 1], ata[:, 1, 0] = w00, w01, w01
+    ata[:, 1, 1], ata[:, 1, 2], ata[:, 2, 1], ata[:, 2, 2] = w00 + w22, w01, w01, w22
+    rhs = np.stack([(dnu * eu).sum(1), (dnu * ev + dnv * eu).sum(1), (dnv * ev).sum(1)], 1)
+    scale = np.maximum(w00 + w22, 1e-300)
+    ata += (1e-9 * scale)[:, None, None] * np.eye(3)  # slivers: solvable, pulled to flat
+    fa, fb, fc = np.linalg.solve(ata, rhs[..., None])[..., 0].T
+    # Corner entries for requested vertices: rotate the vertex frame into the face plane.
+    tri_id, corner = np.nonzero(pos[tris] >= 0)
+    owner = pos[tris[tri_id, corner]]
+    nv = normals[vertices][owner]
+    u1, v1 = _rotate_into(b1[owner], b2[owner], nv, fn[tri_id])
+    tt, bb = t[tri_id], b[tri_id]
+    x1, y1 = np.einsum("ij,ij->i", u1, tt), np.einsum("ij,ij->i", u1, bb)
+    x2, y2 = np.einsum("ij,ij->i", v1, tt), np.einsum("ij,ij->i", v1, bb)
+    a_, b_, c_ = fa[tri_id], fb[tri_id], fc[tri_id]
+    kuu = a_ * x1 * x1 + 2.0 * b_ * x1 * y1 + c_ * y1 * y1
+    kuv = a_ * x1 * x2 + b_ * (x1 * y2 + x2 * y1) + c_ * y1 * y2
+    kvv = a_ * x2 * x2 + 2.0 * b_ * x2 * y2 + c_ * y2 * y2
+    w = (tw * area2)[tri_id]
+    wsum = np.bincount(owner, weights=w, minlength=m)
+    inv = np.divide(1.0, wsum, out=np.zeros(m), where=wsum > 0)
+    # dn = S dx is +1/R on a sphere with outward normals: the package's k is its negative.
+    a = -np.bincount(owner, weights=w * kuu, minlength=m) * inv
+    b = -np.bincount(owner, weights=w * kuv, minlength=m) * inv
+    c = -np.bincount(owner, weights=w * kvv, minlength=m) * inv
+    return eig_sym2(a, b, c)
+
+
+METHODS = ("quadric", "lsq", "rusinkiewicz", "taubin")
 
 
 def principal_curvatures(
@@ -349,6 +430,9 @@ def principal_curvatures(
     * ``"lsq"``: the 2x2 tangent tensor fitted in least squares to eq. 8's normal curvatures
       toward the face-sharing 1-ring (quad diagonals included); no patch, so the cheapest and
       the most local (a crease one ring away does not leak in), but sensitive to noise.
+    * ``"rusinkiewicz"``: per-face second fundamental form from the vertex normals'
+      differences along its edges (quads split along both diagonals), rotated into each
+      vertex's tangent frame and area-averaged (Rusinkiewicz 2004); as good as the normals.
     * ``"taubin"``: Taubin's integral tensor (eq. 7) over the umbrella with eq. 6's eigenvalue
       map; biased on quad grids (eq. 6 assumes many umbrella directions).
 
@@ -364,7 +448,7 @@ def principal_curvatures(
     vertices : (M,) int, optional (default all)
     edge_weights : (E,) float, optional
         Taubin's per-edge weights (default the per-edge face areas); ``"taubin"`` only.
-    method : {"quadric", "lsq", "taubin"}
+    method : {"quadric", "lsq", "rusinkiewicz", "taubin"}
     rings : int
         Fit neighbourhood of ``"quadric"`` (>= 1; 1 suffices on quads, 2 on triangles).
     smooth_rings : int
@@ -406,6 +490,13 @@ def principal_curvatures(
         b1, b2 = tangent_basis(normals[vertices])
         if method == "taubin":
             k1, k2, v = _taubin_2x2(points, topo, normals, vertices, edge_weights, b1, b2)
+        elif method == "rusinkiewicz":
+            uniq, inv = np.unique(vertices, return_inverse=True)
+            bu1, bu2 = tangent_basis(normals[uniq])
+            k1, k2, v = _rusinkiewicz_2x2(points, topo, normals, uniq, bu1, bu2)
+            k1, k2 = k1[inv], k2[inv]
+            # v is in the unique vertices' basis, which is the same basis (same normals).
+            v = v[inv]
         elif method == "lsq":
             k1, k2, v = _normal_lsq_2x2(points, topo, normals, vertices, b1, b2)
         else:

@@ -157,9 +157,10 @@ def test_taubin_quad_bias_is_the_documented_one():
     # 90 x 48 jittered grid (h ~ 0.07 along the ring, 0.04 around the tube). Measured medians
     # (direction deg, relative error of k2, absolute error of k1): quadric 1.27 / 1.8 % / 0.015
     # (its direction error is mostly the tilt of the area-weighted normal), lsq 2.7 / 5.7 % /
-    # 0.07, taubin 9.5 / 34 % / 1.1.
+    # 0.07, rusinkiewicz 2.2 / 6.6 % / 0.056, taubin 9.5 / 34 % / 1.1.
     ("quadric", 2.0, 0.03, 0.03),
     ("lsq", 4.0, 0.08, 0.1),
+    ("rusinkiewicz", 3.5, 0.1, 0.1),
     ("taubin", 14.0, 0.5, 2.0),
 ])
 def test_torus_direction_and_magnitude(method, tol_deg, tol_k, tol_k1):
@@ -210,7 +211,7 @@ def test_scale_and_rotation_covariance():
 
 # ---------------------------------------------------------------------- subsets, options
 @pytest.mark.parametrize("kw", [
-    {"method": "quadric"}, {"method": "lsq"}, {"method": "taubin"},
+    {"method": "quadric"}, {"method": "lsq"}, {"method": "taubin"}, {"method": "rusinkiewicz"},
     {"method": "quadric", "rings": 3}, {"method": "quadric", "smooth_rings": 2},
 ])
 def test_subset_matches_full_mesh(kw):
@@ -237,7 +238,7 @@ def test_smoothing_reduces_noise_error():
 def test_bad_arguments_raise():
     p, topo, n = _prep(synthetic.sheet(5, 5))
     with pytest.raises(ValueError, match="method"):
-        principal_curvatures(p, topo, n, method="rusinkiewicz")
+        principal_curvatures(p, topo, n, method="patch")
     with pytest.raises(ValueError, match="rings"):
         principal_curvatures(p, topo, n, rings=0)
     with pytest.raises(ValueError, match="rings"):
@@ -262,7 +263,7 @@ def _degenerate_sheet():
 
 
 @pytest.mark.parametrize("kw", [
-    {"method": "quadric"}, {"method": "lsq"}, {"method": "taubin"},
+    {"method": "quadric"}, {"method": "lsq"}, {"method": "taubin"}, {"method": "rusinkiewicz"},
     {"method": "quadric", "rings": 1}, {"method": "quadric", "smooth_rings": 1},
 ])
 def test_degenerate_faces_give_finite_unit_output(kw):
@@ -308,7 +309,7 @@ def test_slight_crease_is_stable_and_local(triangles):
         assert _angle(d1[crease], np.tile([1.0, 0.0, 0.0], (int(crease.sum()), 1))).max() < 3.0
         # Slope vertices whose neighbourhood lies in one plane (the crease line belongs to both
         # planes) see no curvature: the quadric's 2-ring reaches 2 columns, the others 1.
-        reach = 2 if method == "quadric" else 1
+        reach = 2 if method in ("quadric", "rusinkiewicz") else 1
         far = inner & (np.abs(col) >= reach)
         assert np.abs(k1[far]).max() < 1e-8 and np.abs(k2[far]).max() < 1e-8
 

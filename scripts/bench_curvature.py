@@ -16,7 +16,8 @@ Metrics, medians over all vertices, truth from the analytic torus at each vertex
   curvature of larger |k| and the true one (the minor circle's tangent; |k| = 1/r there);
 * ``|k|max``, ``|k|min``: relative error of |k| for the larger-|k| and smaller-|k| principal
   values (the small one, along the major circle, passes through 0, hence the median);
-* ``ms/10k``: wall time of one full-mesh call per 10,000 vertices (best of 3, normals given).
+* ``ms/10k``: wall time of one full-mesh call per 10,000 vertices (best of 3, normals given);
+  ``ms/1k seeds``: one call for 1000 scattered vertices (how the pipeline calls it).
 
 A second table measures the pipeline's real use: the k1 direction at the valley seeds of
 elongated dents on quad, triangle and irregular sheets, against the height field's analytic
@@ -188,10 +189,10 @@ def torus_table(all_cases: bool, repeat: int) -> None:
     print("\nTorus, medians over all vertices: dir = max-|k| direction error (deg), "
           "kmax / kmin = relative |k| error of the larger / smaller |k|; ms per 10k vertices "
           "(one full-mesh call on the grid, normals given, best of "
-          f"{repeat})\n")
+          f"{repeat}) and ms for 1000 scattered vertices of it (the pipeline's seed call)\n")
     print("| method | " + " | ".join(f"{c} dir | {c} kmax | {c} kmin" for c in cases)
-          + " | ms/10k |")
-    print("|---|" + "--:|" * (1 + 3 * len(cases)))
+          + " | ms/10k | ms/1k seeds |")
+    print("|---|" + "--:|" * (2 + 3 * len(cases)))
     for label, kw in METHODS.items():
         cells = []
         for name, (pts, topo, nrm, truth) in prepared.items():
@@ -207,6 +208,13 @@ def torus_table(all_cases: bool, repeat: int) -> None:
             principal_curvatures(pts, topo, nrm, **kw)
             best = min(best, time.perf_counter() - t0)
         cells.append(f"{1e3 * best * 1e4 / len(pts):.0f}")
+        seeds = np.random.default_rng(0).choice(len(pts), 1000, replace=False)
+        best = np.inf
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            principal_curvatures(pts, topo, nrm, vertices=seeds, **kw)
+            best = min(best, time.perf_counter() - t0)
+        cells.append(f"{1e3 * best:.1f}")
         print(f"| {label} | " + " | ".join(cells) + " |")
 
 

@@ -1,4 +1,10 @@
-"""Curvature on polygon meshes: the fast umbrella estimate (eq. 8) and Taubin's tensor (eqs. 5-7).
+"""Curvature on polygon meshes: the fast umbrella estimate (eq. 8) and principal curvatures.
+
+:func:`principal_curvatures` defaults to a least-squares height quadric over the 2-ring of
+face-sharing neighbours (quad diagonals included), which measured far more accurate than
+Taubin's tensor (eqs. 5-7, kept as ``method="taubin"``), and than the normal-curvature fit and
+Rusinkiewicz's per-face tensor, on irregular and noisy meshes; see
+``scripts/bench_curvature.py`` for the numbers and :func:`principal_curvatures` for the choice.
 
 Sign convention (used everywhere in the package)
 ------------------------------------------------

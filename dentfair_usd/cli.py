@@ -20,13 +20,13 @@ from . import __version__
 from .core.options import METHODS, MODES, DentFairOptions
 from .frames import format_frames, parse_frames
 
-__all__ = ["main", "cli"]
+__all__ = ["main", "cli", "option_docs", "option_flags"]
 
 _TYPES = {"float": float, "int": int, "str": str}
 _CHOICES = {"mode": MODES, "method": METHODS}
 
 
-def _field_docs() -> dict[str, str]:
+def option_docs() -> dict[str, str]:
     """One-line help per option, from the numpydoc ``Attributes`` of ``DentFairOptions``."""
     doc = DentFairOptions.__doc__ or ""
     out: dict[str, str] = {}
@@ -38,7 +38,7 @@ def _field_docs() -> dict[str, str]:
 def option_flags(skip: tuple[str, ...] = ()) -> Callable:
     """Decorator adding one ``--flag`` per ``DentFairOptions`` field (default ``None``: the
     schema's value, else the dataclass default, applies)."""
-    docs = _field_docs()
+    docs = option_docs()
     defaults = DentFairOptions()
 
     def deco(f: Callable) -> Callable:

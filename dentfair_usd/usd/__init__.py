@@ -2,9 +2,19 @@
 
 Importing this package registers the ``DentFairAPI`` schema plug-in, which must happen before
 any stage is opened in the process (worker processes import it too).
+
+It also makes crate (``.usdc``) files read with ``pread`` instead of ``mmap`` unless the
+environment says otherwise: a cache read frame by frame through ``mmap`` keeps every page it
+touched resident, so the process's memory grows with the shot length (measured: 480 frames of
+100k points, 650 MB of file pages), while ``pread`` keeps it flat. This takes effect if no
+crate file was opened in the process before; ``USDC_USE_PREAD=0`` restores ``mmap``.
 """
 
-from .schema import register_schema
+import os
+
+os.environ.setdefault("USDC_USE_PREAD", "1")
+
+from .schema import register_schema  # noqa: E402
 
 register_schema()
 

@@ -35,7 +35,7 @@ SCHEMA_FIELDS: tuple[dataclasses.Field, ...] = tuple(
 _PY_TYPES = {"str": str, "float": float, "int": int}
 _USD_TYPES = {
     "str": Sdf.ValueTypeNames.Token,
-    "float": Sdf.ValueTypeNames.Float,
+    "float": Sdf.ValueTypeNames.Double,  # double, so fallbacks equal the defaults exactly
     "int": Sdf.ValueTypeNames.Int,
 }
 

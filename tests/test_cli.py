@@ -1,0 +1,236 @@
+"""The command line end to end: results, purity, and every bad input -> exit 2, no output."""
+
+import hashlib
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+sys.path.insert(0, str(Path(__file__).parent / "usd"))
+from stages import write_mesh_stage  # noqa: E402
+
+from dentfair_usd.cli import cli  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+PRIM = "/World/Geo/Body"
+FAST = ["--method", "laplacian", "--workers", "1"]
+
+
+def run(*args):
+    return CliRunner().invoke(cli, [str(a) for a in args])
+
+
+def _sha(path):
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def test_fix_matches_dentfairer_and_keeps_input(tmp_path):
+    from pxr import Sdf, Usd, UsdGeom
+
+    from dentfair_usd.core import DentFairer, DentFairOptions
+
+    src = write_mesh_stage(tmp_path / "shot.usda", settings={"strength": 0.8})
+    before = _sha(src)
+    out, comp = tmp_path / "out" / "fix.usdc", tmp_path / "out" / "comp.usda"
+    res = run("fix", src, "-o", out, "--stage", comp, "--frames", "1001-1004x1",
+              "--baseline-iterations", "7", *FAST)
+    assert res.exit_code == 0, res.output
+    assert "Progress: 100%" in res.output and "Processed 4 frame(s)" in res.output
+    assert _sha(src) == before  # the cache itself is never touched
+    stage = Usd.Stage.Open(str(src))
+    mesh = UsdGeom.Mesh(stage.GetPrimAtPath(PRIM))
+    env = np.asarray(UsdGeom.PrimvarsAPI(mesh).GetPrimvar("dentfair:envelope").Get())
+    opts = DentFairOptions(method="laplacian", strength=0.8, baseline_iterations=7)
+    fairer = DentFairer(np.asarray(mesh.GetFaceVertexCountsAttr().Get()),
+                        np.asarray(mesh.GetFaceVertexIndicesAttr().Get()), len(env), opts)
+    composed = Usd.Stage.Open(str(comp))
+    cpts = UsdGeom.Mesh(composed.GetPrimAtPath(PRIM)).GetPointsAttr()
+    for t in (1001.0, 1004.0):
+        want = fairer.fix(np.asarray(mesh.GetPointsAttr().Get(t)), env).points
+        got = np.asarray(cpts.Get(t))
+        np.testing.assert_allclose(got, want, atol=1e-6, rtol=0)
+        assert np.abs(got - np.asarray(mesh.GetPointsAttr().Get(t))).max() > 1e-3
+    layer = Sdf.Layer.FindOrOpen(str(out))
+    record = layer.customLayerData["dentfair"]
+    assert record["meshes"][PRIM]["settings"]["strength"] == 0.8
+    assert record["meshes"][PRIM]["settings"]["baseline_iterations"] == 7
+    assert record["frames"] == "1001-1004"
+
+
+def test_progress_lines_and_subprocess(tmp_path):
+    """A real process: ``python -m dentfair_usd``, piped stdout gives Progress lines."""
+    src = write_mesh_stage(tmp_path / "shot.usda", frames=3)
+    out = tmp_path / "fix.usda"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.run([sys.executable, "-m", "dentfair_usd", "fix", str(src), "-o", str(out),
+                           *FAST], capture_output=True, text=True, env=env, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("Progress:")]
+    assert lines == ["Progress: 33%", "Progress: 66%", "Progress: 100%"]
+    assert out.is_file()
+    bad = subprocess.run([sys.executable, "-m", "dentfair_usd", "fix", str(tmp_path / "nope.usda"),
+                          "-o", str(tmp_path / "x.usdc")], capture_output=True, text=True,
+                         env=env, timeout=120)
+    assert bad.returncode == 2 and "does not exist" in bad.stderr
+
+
+def _blocked(tmp_path):
+    blocker = tmp_path / "plain_file"
+    blocker.write_text("not a folder")
+    return blocker / "out" / "fix.usdc"
+
+
+def _case(tmp_path, name):
+    """(input path, extra args, output path, words the message must contain)"""
+    out = tmp_path / "out" / "fix.usdc"
+    good = tmp_path / "shot.usda"
+    if name not in ("missing", "not_usd"):
+        kwargs = {"no_envelope": {"envelope": None}, "short_envelope": {"envelope": "short"},
+                  "topology": {"topology_change": True}}.get(name, {})
+        write_mesh_stage(good, **kwargs)
+    if name == "missing":
+        return tmp_path / "nope.usda", [], out, ["nope.usda", "does not exist"]
+    if name == "not_usd":
+        bad = tmp_path / "junk.usda"
+        bad.write_text("this is not a USD file\n")
+        return bad, [], out, ["junk.usda", "not a readable USD file"]
+    if name == "no_prim":
+        return good, ["--prim", "/World/Missing"], out, ["shot.usda", "/World/Missing", "no such"]
+    if name == "not_mesh":
+        return good, ["--prim", "/World/Geo"], out, ["shot.usda", "/World/Geo",
+                                                      "not a UsdGeom.Mesh"]
+    if name == "no_envelope":
+        return good, [], out, ["shot.usda", PRIM, "envelope"]
+    if name == "short_envelope":
+        return good, [], out, ["shot.usda", PRIM, "286 values", "289 points"]
+    if name == "topology":
+        return good, [], out, ["shot.usda", PRIM, "frame 1003", "topology"]
+    if name == "frames_syntax":
+        return good, ["--frames", "10-x"], out, ["--frames", "10-x"]
+    if name == "frames_none":
+        return good, ["--frames", "1-10"], out, ["shot.usda", PRIM, "1-10", "no authored frame"]
+    if name == "output_is_input":
+        return good, [], good, ["shot.usda", "is the input"]
+    if name == "unwritable":
+        return good, [], _blocked(tmp_path), ["plain_file", "is a file"]
+    raise AssertionError(name)
+
+
+@pytest.mark.parametrize("name", ["missing", "not_usd", "no_prim", "not_mesh", "no_envelope",
+                                  "short_envelope", "topology", "frames_syntax", "frames_none",
+                                  "output_is_input", "unwritable"])
+def test_bad_input_exits_2_and_leaves_nothing(tmp_path, name):
+    src, extra, out, words = _case(tmp_path, name)
+    before = {p for p in tmp_path.rglob("*")}
+    digest = _sha(src) if Path(src).is_file() else None
+    res = run("fix", src, "-o", out, "--stage", tmp_path / "out" / "comp.usda", *extra, *FAST)
+    assert res.exit_code == 2, res.output
+    for w in words:
+        assert w in res.output, (w, res.output)
+    assert {p for p in tmp_path.rglob("*")} == before  # no output file, no temp file, no folder
+    if digest:
+        assert _sha(src) == digest
+
+
+def test_internal_failure_exits_1(tmp_path, monkeypatch):
+    import dentfair_usd.runner as runner
+
+    src = write_mesh_stage(tmp_path / "shot.usda")
+
+    def boom(*a, **k):
+        raise RuntimeError("simulated bug")
+
+    monkeypatch.setattr(runner, "process_frame", boom)
+    res = run("fix", src, "-o", tmp_path / "fix.usdc", *FAST)
+    assert res.exit_code == 1 and "internal error" in res.output
+    assert sorted(os.listdir(tmp_path)) == ["shot.usda"]
+
+
+def test_knob_flags_cover_every_option():
+    import dataclasses
+
+    from dentfair_usd.core.options import DentFairOptions
+
+    help_text = run("fix", "--help").output
+    for f in dataclasses.fields(DentFairOptions):
+        assert "--" + f.name.replace("_", "-") in help_text
+    res = run("fix", "x.usda", "-o", "y.usdc", "--strength", "2")
+    assert res.exit_code == 2  # out-of-range value is a usage error
+
+
+def test_bad_option_value_is_exit_2(tmp_path):
+    src = write_mesh_stage(tmp_path / "shot.usda")
+    res = run("fix", src, "-o", tmp_path / "fix.usdc", "--strength", "1.5", *FAST)
+    assert res.exit_code == 2 and "strength" in res.output
+    assert sorted(os.listdir(tmp_path)) == ["shot.usda"]
+
+
+def test_setup_then_fix(tmp_path):
+    from pxr import Sdf, Usd, UsdGeom
+
+    src = write_mesh_stage(tmp_path / "raw.usda", api=False, envelope=None)
+    layer = tmp_path / "setup.usda"
+    res = run("setup", src, "--prim", PRIM, "-o", layer, "--sphere", "0", "0", "-0.15", "0.6",
+              "--mode", "both", "--strength", "0.5")
+    assert res.exit_code == 0, res.output
+    spec_layer = Sdf.Layer.FindOrOpen(str(layer))
+    spec = spec_layer.GetPrimAtPath(PRIM)
+    assert spec.specifier == Sdf.SpecifierOver and not spec.typeName
+    shot = Usd.Stage.CreateNew(str(tmp_path / "shot.usda"))
+    shot.GetRootLayer().subLayerPaths = ["./setup.usda", "./raw.usda"]
+    shot.GetRootLayer().Save()
+    prim = shot.GetPrimAtPath(PRIM)
+    assert prim.HasAPI("DentFairAPI")
+    assert prim.GetAttribute("dentfair:mode").Get() == "both"
+    env = np.asarray(UsdGeom.PrimvarsAPI(prim).GetPrimvar("dentfair:envelope").Get())
+    assert env.max() == 1.0 and env.min() == 0.0 and 0 < (env > 0).mean() < 0.5
+    res = run("inspect", tmp_path / "shot.usda")
+    assert res.exit_code == 0 and "[DentFairAPI]" in res.output and "mode=both" in res.output
+    res = run("fix", tmp_path / "shot.usda", "-o", tmp_path / "fix.usdc", *FAST)
+    assert res.exit_code == 0, res.output
+
+
+def test_merge_chunks_equals_one_run(tmp_path):
+    from pxr import Sdf
+
+    src = write_mesh_stage(tmp_path / "shot.usda", frames=5)
+    assert run("fix", src, "-o", tmp_path / "all.usdc", *FAST).exit_code == 0
+    assert run("fix", src, "-o", tmp_path / "a.usdc", "--frames", "1001-1002", *FAST).exit_code == 0
+    assert run("fix", src, "-o", tmp_path / "b.usda", "--frames", "1003-1005", *FAST).exit_code == 0
+    res = run("merge", tmp_path / "a.usdc", tmp_path / "b.usda", "-o", tmp_path / "m.usdc")
+    assert res.exit_code == 0, res.output
+    one, merged = Sdf.Layer.FindOrOpen(str(tmp_path / "all.usdc")), \
+        Sdf.Layer.FindOrOpen(str(tmp_path / "m.usdc"))
+    ap = Sdf.Path(PRIM + ".points")
+    assert merged.ListTimeSamplesForPath(ap) == one.ListTimeSamplesForPath(ap)
+    for t in one.ListTimeSamplesForPath(ap):
+        assert np.array_equal(np.asarray(merged.QueryTimeSample(ap, t)),
+                              np.asarray(one.QueryTimeSample(ap, t)))
+    assert merged.customLayerData["dentfair"]["frames"] == "1001-1005"
+    assert list(merged.customLayerData["dentfair"]["meshes"][PRIM]["frames"]) == [
+        1001, 1002, 1003, 1004, 1005]
+    res = run("merge", tmp_path / "a.usdc", tmp_path / "a.usdc", "-o", tmp_path / "x.usdc")
+    assert res.exit_code == 2 and "overlap" in res.output and not (tmp_path / "x.usdc").exists()
+
+
+def test_report(tmp_path):
+    import json
+
+    src = write_mesh_stage(tmp_path / "shot.usda")
+    res = run("fix", src, "-o", tmp_path / "fix.usdc", "--report", tmp_path / "rep", *FAST)
+    assert res.exit_code == 0, res.output
+    data = json.loads((tmp_path / "rep" / "report.json").read_text())
+    rows = data["meshes"][PRIM]
+    assert [r["frame"] for r in rows] == [1001, 1002, 1003, 1004]
+    assert all(r["max_correction"] > 0 and r["moved"] > 0 for r in rows)
+    assert "<svg" in (tmp_path / "rep" / "report.html").read_text()
+    res = run("report", src, tmp_path / "fix.usdc", "-o", tmp_path / "rep2")
+    assert res.exit_code == 0, res.output
+    rows2 = json.loads((tmp_path / "rep2" / "report.json").read_text())["meshes"][PRIM]
+    for a, b in zip(rows, rows2, strict=True):
+        assert b["n_seeds"] == a["n_seeds"] and b["moved"] == a["moved"]
+        assert abs(b["max_correction"] - a["max_correction"]) < 1e-5

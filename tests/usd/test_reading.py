@@ -1,0 +1,117 @@
+import numpy as np
+import pytest
+from pxr import Usd, UsdGeom
+from stages import dented_sheet, write_mesh_stage
+
+from dentfair_usd.usd import DentFairInputError
+from dentfair_usd.usd.reading import (
+    FrameReader,
+    open_stage,
+    plan_meshes,
+    read_envelope,
+    read_points,
+    select_meshes,
+)
+
+PRIM = "/World/Geo/Body"
+
+
+def test_plan_reads_frames_topology_and_settings(tmp_path):
+    path = write_mesh_stage(tmp_path / "s.usda", settings={"strength": 0.5, "mode": "both"})
+    (plan,) = plan_meshes(open_stage(path))
+    assert plan.path == PRIM
+    assert plan.times == (1001.0, 1002.0, 1003.0, 1004.0)
+    assert plan.n_points == 17 * 17 and plan.n_faces == 16 * 16
+    assert plan.options.strength == 0.5 and plan.options.mode == "both"
+    assert not plan.left_handed and not plan.envelope_varies
+    # Command-line values win over the schema's.
+    (plan,) = plan_meshes(open_stage(path), overrides={"strength": 0.25, "order": None})
+    assert plan.options.strength == 0.25 and plan.options.mode == "both"
+    assert plan.settings_source == {"strength": "cli", "mode": "schema"}
+
+
+def test_points_are_a_float32_view(stage_path):
+    stage = open_stage(stage_path)
+    prim = stage.GetPrimAtPath(PRIM)
+    pts = read_points(prim, 1002.0)
+    dented = dented_sheet()[0]
+    assert pts.dtype == np.float32 and pts.shape == (289, 3)
+    np.testing.assert_array_equal(pts, dented[1].astype(np.float32))
+
+
+@pytest.mark.parametrize("kind", ["indexed", "sampled"])
+def test_envelope_indexed_or_time_sampled(tmp_path, kind):
+    path = write_mesh_stage(tmp_path / "s.usda", envelope=kind)
+    stage = open_stage(path)
+    (plan,) = plan_meshes(stage)
+    env = dented_sheet()[3]
+    got = read_envelope(stage.GetPrimAtPath(PRIM), 1003.0, plan.n_points, str(path))
+    want = env if kind == "indexed" else env * np.float32(1.0 - 0.2)
+    np.testing.assert_allclose(got, want, rtol=1e-6)
+    assert plan.envelope_varies == (kind == "sampled")
+    reader = FrameReader(str(path))
+    _, e1 = reader.read(plan, 1001.0)
+    _, e4 = reader.read(plan, 1004.0)
+    assert (e1 != e4).any() == (kind == "sampled")
+
+
+def test_static_mesh_is_planned_at_default_time(tmp_path):
+    path = write_mesh_stage(tmp_path / "s.usda", static=True)
+    (plan,) = plan_meshes(open_stage(path))
+    assert plan.times == (None,)
+    with pytest.raises(DentFairInputError, match="no time samples"):
+        plan_meshes(open_stage(path), frames=[1001.0])
+
+
+def test_left_handed_orientation(tmp_path):
+    path = write_mesh_stage(tmp_path / "s.usda", left_handed=True)
+    (plan,) = plan_meshes(open_stage(path))
+    assert plan.left_handed
+
+
+def test_frames_intersect_authored_samples(stage_path):
+    (plan,) = plan_meshes(open_stage(stage_path), frames=[1000.0, 1002.0, 1004.0, 1010.0])
+    assert plan.times == (1002.0, 1004.0)
+
+
+def test_reads_through_composition(tmp_path):
+    """Topology, envelope and API in a referenced asset; points samples in a sublayer."""
+    asset = write_mesh_stage(tmp_path / "asset.usda", prim="/Asset/Body")
+    cache = Usd.Stage.CreateNew(str(tmp_path / "cache.usda"))
+    asset_stage = Usd.Stage.Open(str(asset))
+    src = asset_stage.GetPrimAtPath("/Asset/Body")
+    over = cache.OverridePrim("/Shot/Char/Body")
+    attr = over.CreateAttribute("points", src.GetAttribute("points").GetTypeName())
+    for t in (1001.0, 1002.0):
+        attr.Set(np.asarray(src.GetAttribute("points").Get(t)) + 1.0, t)
+    cache.GetRootLayer().Save()
+    shot = Usd.Stage.CreateNew(str(tmp_path / "shot.usda"))
+    shot.GetRootLayer().subLayerPaths.append("./cache.usda")
+    UsdGeom.Xform.Define(shot, "/Shot")
+    shot.DefinePrim("/Shot/Char").GetReferences().AddReference("./asset.usda", "/Asset")
+    shot.GetRootLayer().Save()
+    (plan,) = plan_meshes(open_stage(tmp_path / "shot.usda"))
+    assert plan.path == "/Shot/Char/Body"
+    # the sublayer's samples are stronger than the asset's: only its two frames are authored
+    assert plan.times == (1001.0, 1002.0)
+
+
+def test_select_errors(stage_path, tmp_path):
+    stage = open_stage(stage_path)
+    with pytest.raises(DentFairInputError, match="no such prim") as e:
+        select_meshes(stage, ["/World/Nope"])
+    assert str(stage_path) in str(e.value) and "/World/Nope" in str(e.value)
+    with pytest.raises(DentFairInputError, match="not a UsdGeom.Mesh"):
+        select_meshes(stage, ["/World"])
+    no_api = write_mesh_stage(tmp_path / "noapi.usda", api=False)
+    with pytest.raises(DentFairInputError, match="no UsdGeom.Mesh with DentFairAPI"):
+        select_meshes(open_stage(no_api))
+    assert select_meshes(open_stage(no_api), [PRIM])  # --prim works without the API
+
+
+def test_error_names_file_prim_and_frame(tmp_path):
+    path = write_mesh_stage(tmp_path / "s.usda", topology_change=True)
+    with pytest.raises(DentFairInputError) as e:
+        plan_meshes(open_stage(path))
+    msg = str(e.value)
+    assert str(path) in msg and PRIM in msg and "frame 1003" in msg and "topology" in msg

@@ -163,15 +163,18 @@ def evaluate(k1, k2, d1, d2, truth) -> tuple[float, float, float]:
 
 METHODS = {
     "taubin": {"method": "taubin"},
-    "taubin + smooth 2": {"method": "taubin", "smooth_rings": 2},
+    "taubin + smooth 2": {"method": "taubin", "smooth_rings": 2, "smooth_values": True},
     "lsq (face 1-ring)": {"method": "lsq"},
     "rusinkiewicz": {"method": "rusinkiewicz"},
-    "rusinkiewicz + smooth 2": {"method": "rusinkiewicz", "smooth_rings": 2},
+    "rusinkiewicz + smooth 2": {"method": "rusinkiewicz", "smooth_rings": 2,
+                                "smooth_values": True},
     "quadric, 1 ring": {"method": "quadric", "rings": 1},
     "**quadric, 2 rings (default)**": {"method": "quadric", "rings": 2},
     "quadric, 3 rings": {"method": "quadric", "rings": 3},
     "quadric, 4 rings": {"method": "quadric", "rings": 4},
-    "quadric 2 rings + smooth 1": {"method": "quadric", "rings": 2, "smooth_rings": 1},
+    "quadric 2 rings + smooth 2 (dirs)": {"method": "quadric", "rings": 2, "smooth_rings": 2},
+    "quadric 2 rings + smooth 1 (values too)": {
+        "method": "quadric", "rings": 2, "smooth_rings": 1, "smooth_values": True},
 }
 
 

@@ -426,6 +426,7 @@ def principal_curvatures(
     method: str = "quadric",
     rings: int = 2,
     smooth_rings: int = 0,
+    smooth_values: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Principal curvatures and directions at some vertices.
 
@@ -443,8 +444,17 @@ def principal_curvatures(
       map; biased on quad grids (eq. 6 assumes many umbrella directions).
 
     ``smooth_rings > 0`` then averages the 3x3 tensor ``k1 d1 d1^T + k2 d2 d2^T`` over that many
-    face-sharing rings and re-projects it onto each vertex's tangent plane (denoising, at the
-    cost of blurring sharp features).
+    face-sharing rings and re-projects it onto each vertex's tangent plane; its eigenvectors
+    give the directions (an anisotropy-weighted, sign-free average: denoising at the cost of
+    blurring where directions turn quickly), its eigenvalues the values only with
+    ``smooth_values=True`` (otherwise each vertex keeps its own, so a narrow valley keeps its
+    peak; averaged values also shrink where the normal turns within the radius, by 15 % on a
+    tube of 24 edges around with 2 rings). Measured on noisy meshes: ``smooth_rings=2`` cuts
+    the direction error by ~40 %.
+
+    The default (quadric, 2 rings, no smoothing) met every accuracy target on clean meshes,
+    kept the best magnitudes at dent valleys, and is the cheapest fit that is stable on
+    irregular triangles (1 ring is better on clean quads, poor on triangles and noise).
 
     Parameters
     ----------
@@ -459,6 +469,8 @@ def principal_curvatures(
         Fit neighbourhood of ``"quadric"`` (>= 1; 1 suffices on quads, 2 on triangles).
     smooth_rings : int
         Tensor averaging radius, 0 for none.
+    smooth_values : bool
+        Also return the averaged tensor's eigenvalues as ``k1, k2``.
 
     Returns
     -------
@@ -491,7 +503,12 @@ def principal_curvatures(
         a = np.einsum("mi,mij,mj->m", b1, m3, b1)
         b = np.einsum("mi,mij,mj->m", b1, m3, b2)
         c = np.einsum("mi,mij,mj->m", b2, m3, b2)
-        k1, k2, v = eig_sym2(a, b, c)
+        ks1, ks2, v = eig_sym2(a, b, c)
+        if smooth_values:
+            k1, k2 = ks1, ks2
+        else:  # the vertex's own values: averaging would flatten a narrow valley's peak
+            own = np.searchsorted(support, vertices)
+            k1, k2 = k1[own], k2[own]
     else:
         b1, b2 = tangent_basis(normals[vertices])
         if method == "taubin":

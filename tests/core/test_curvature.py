@@ -235,6 +235,22 @@ def test_smoothing_reduces_noise_error():
     assert errs[1] < errs[0] and errs[2] < errs[1] and errs[3] < errs[1]
 
 
+def test_smoothing_keeps_own_values_unless_asked():
+    mesh, _, _ = _jittered_torus(40, 24)
+    p, topo, n = _prep(mesh)
+    k1, k2, d1, _ = principal_curvatures(p, topo, n)
+    s1, s2, e1, _ = principal_curvatures(p, topo, n, smooth_rings=2)
+    np.testing.assert_array_equal(s1, k1)
+    np.testing.assert_array_equal(s2, k2)
+    assert np.median(_angle(e1, d1)) < 2.0  # clean torus: smoothing barely turns directions
+    v1, v2, f1, _ = principal_curvatures(p, topo, n, smooth_rings=2, smooth_values=True)
+    assert np.all(v1 >= v2) and not np.allclose(v1, k1)
+    # Neighbours' tensors projected on a tangent plane that has turned by up to ~30 degrees
+    # (2 rings of this coarse tube) shrink by cos^2: measured 15 %. Same sign, smaller.
+    assert 0.75 * abs(np.median(k2)) < abs(np.median(v2)) < 0.95 * abs(np.median(k2))
+    assert _angle(f1, e1).max() < 1e-9  # same averaged tensor, same directions
+
+
 def test_bad_arguments_raise():
     p, topo, n = _prep(synthetic.sheet(5, 5))
     with pytest.raises(ValueError, match="method"):

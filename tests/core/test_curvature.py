@@ -248,7 +248,7 @@ def test_smoothing_keeps_own_values_unless_asked():
     # Neighbours' tensors projected on a tangent plane that has turned by up to ~30 degrees
     # (2 rings of this coarse tube) shrink by cos^2: measured 15 %. Same sign, smaller.
     assert 0.75 * abs(np.median(k2)) < abs(np.median(v2)) < 0.95 * abs(np.median(k2))
-    assert _angle(f1, e1).max() < 1e-9  # same averaged tensor, same directions
+    np.testing.assert_allclose(f1, e1, atol=1e-12)  # same averaged tensor, same directions
 
 
 def test_bad_arguments_raise():

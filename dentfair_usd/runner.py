@@ -183,8 +183,13 @@ Task = tuple[str, "float | None", tuple]
 
 
 def _in_process(tasks: list[Task]) -> Iterator[list[FrameOutput]]:
-    for task in tasks:
-        yield process_frame(*task)
+    # A fresh cache per run: a stage kept from an earlier run in this process could be stale.
+    _STATE.update(reader=None, fairers={})
+    try:
+        for task in tasks:
+            yield process_frame(*task)
+    finally:
+        _STATE.update(reader=None, fairers={})
 
 
 def _local_pool(tasks: list[Task], workers: int) -> Iterator[list[FrameOutput]]:

@@ -90,7 +90,8 @@ def _case(tmp_path, name):
     good = tmp_path / "shot.usda"
     if name not in ("missing", "not_usd"):
         kwargs = {"no_envelope": {"envelope": None}, "short_envelope": {"envelope": "short"},
-                  "topology": {"topology_change": True}}.get(name, {})
+                  "topology": {"topology_change": True},
+                  "bad_frame_envelope": {"envelope": "sampled_bad"}}.get(name, {})
         write_mesh_stage(good, **kwargs)
     if name == "missing":
         return tmp_path / "nope.usda", [], out, ["nope.usda", "does not exist"]
@@ -109,6 +110,8 @@ def _case(tmp_path, name):
         return good, [], out, ["shot.usda", PRIM, "286 values", "289 points"]
     if name == "topology":
         return good, [], out, ["shot.usda", PRIM, "frame 1003", "topology"]
+    if name == "bad_frame_envelope":
+        return good, [], out, ["shot.usda", PRIM, "frame 1003", "288 values"]
     if name == "frames_syntax":
         return good, ["--frames", "10-x"], out, ["--frames", "10-x"]
     if name == "frames_none":
@@ -121,7 +124,8 @@ def _case(tmp_path, name):
 
 
 @pytest.mark.parametrize("name", ["missing", "not_usd", "no_prim", "not_mesh", "no_envelope",
-                                  "short_envelope", "topology", "frames_syntax", "frames_none",
+                                  "short_envelope", "topology", "bad_frame_envelope",
+                                  "frames_syntax", "frames_none",
                                   "output_is_input", "unwritable"])
 def test_bad_input_exits_2_and_leaves_nothing(tmp_path, name):
     src, extra, out, words = _case(tmp_path, name)

@@ -85,3 +85,14 @@ def test_window_bounds_tasks_in_flight_and_keeps_order():
         in_flight.pop(0)
         out.append(r)
     assert out == list(range(10)) and peak[0] == 3
+
+
+def test_worker_side_input_error_crosses_processes(tmp_path):
+    """A bad frame found inside a worker process comes back as the same error, no output."""
+    src = write_mesh_stage(tmp_path / "shot.usda", frames=4, envelope="sampled_bad")
+    req = FixRequest(input=str(src), output=str(tmp_path / "out" / "o.usdc"), workers=2,
+                     overrides={"method": "laplacian"})
+    with pytest.raises(DentFairInputError) as e:
+        run_fix(req)
+    assert e.value.frame == 1003.0 and e.value.prim == PRIM and "288 values" in str(e.value)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["shot.usda"]

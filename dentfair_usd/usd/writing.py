@@ -48,8 +48,9 @@ def check_output_path(path: str, *, inputs: Iterable[str] = (), what: str = "out
         raise DentFairInputError(f"{what} must end in .usdc, .usda or .usd, got {ext or 'none'!r}",
                                  file=path)
     for inp in inputs:
-        if os.path.exists(inp) and os.path.exists(out) and os.path.samefile(inp, out) or \
-                os.path.abspath(inp) == out:
+        same = os.path.abspath(inp) == out or (
+            os.path.exists(inp) and os.path.exists(out) and os.path.samefile(inp, out))
+        if same:
             raise DentFairInputError(f"{what} is the input file; it must be a different file",
                                      file=path)
     if os.path.isdir(out):
@@ -70,9 +71,16 @@ def _tmp_beside(path: str, ext: str) -> str:
     return os.path.join(folder, f".{name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp{ext}")
 
 
-def _make_parent(path: str) -> None:
+def _make_parent(path: str) -> list[str]:
+    """Create ``path``'s folder if missing; returns the folders created, deepest first."""
+    created = []
+    folder = os.path.dirname(path)
+    while folder and not os.path.exists(folder):
+        created.append(folder)
+        folder = os.path.dirname(folder)
     try:
         os.makedirs(os.path.dirname(path), exist_ok=True)
+        return created
     except OSError as exc:
         raise DentFairInputError(f"cannot create the output folder ({exc.strerror})",
                                  file=path) from None
@@ -142,7 +150,7 @@ class OverrideWriter:
         self.path = os.path.abspath(path)
         self.flush_bytes = int(flush_bytes)
         self._pending = 0
-        _make_parent(self.path)
+        self._created = _make_parent(self.path)
         self._tmp = _tmp_beside(self.path, ".usdc")
         try:
             self.layer = Sdf.Layer.CreateNew(self._tmp)
@@ -195,8 +203,14 @@ class OverrideWriter:
         return self.path
 
     def abort(self) -> None:
+        """Remove the temporary file, and the folders this writer created if still empty."""
         self.layer = None
         _remove(self._tmp)
+        for folder in self._created:
+            try:
+                os.rmdir(folder)
+            except OSError:
+                break
 
     def __enter__(self) -> OverrideWriter:
         return self

@@ -34,7 +34,7 @@ def write_mesh_stage(
     frames: int = 4,
     start: float = 1001.0,
     api: bool = True,
-    envelope: str | None = "plain",  # "plain", "indexed", "sampled", "short", None
+    envelope: str | None = "plain",  # "plain", "indexed", "sampled", "sampled_bad", "short", None
     topology_change: bool = False,
     static: bool = False,
     left_handed: bool = False,
@@ -93,9 +93,11 @@ def write_mesh_stage(
             levels, idx = np.unique(env, return_inverse=True)
             pv.Set(Vt.FloatArray.FromNumpy(levels.astype(np.float32)))
             pv.SetIndices(Vt.IntArray.FromNumpy(idx.astype(np.int32)))
-        elif envelope == "sampled":
+        elif envelope in ("sampled", "sampled_bad"):
             for f in range(frames):
-                pv.Set(Vt.FloatArray.FromNumpy((env * (1.0 - 0.1 * f)).astype(np.float32)),
-                       start + f)
+                e = (env * (1.0 - 0.1 * f)).astype(np.float32)
+                if envelope == "sampled_bad" and f == 2:
+                    e = e[:-1]  # one frame with the wrong length: found only by the worker
+                pv.Set(Vt.FloatArray.FromNumpy(e), start + f)
     stage.GetRootLayer().Save()
     return path

@@ -22,12 +22,13 @@ def _samples(path):
             for t in layer.ListTimeSamplesForPath(ap)}
 
 
-def test_worker_count_does_not_change_the_output(tmp_path):
+@pytest.mark.parametrize("method", ["dentfair", "taubin"])
+def test_worker_count_does_not_change_the_output(tmp_path, method):
     src = write_mesh_stage(tmp_path / "shot.usda", frames=5, envelope="sampled")
     outs = {}
     for n in (1, 2):
         req = FixRequest(input=str(src), output=str(tmp_path / f"w{n}.usdc"), workers=n,
-                         overrides={"method": "taubin"})
+                         overrides={"method": method})
         seen: list[tuple[int, int]] = []
         summary = run_fix(req, progress=lambda done, total, seen=seen: seen.append((done, total)))
         assert seen == [(i, 5) for i in range(1, 6)]

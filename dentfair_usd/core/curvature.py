@@ -220,7 +220,11 @@ def _segment_sum(owner: np.ndarray, values: np.ndarray, m: int) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------- estimators
-def _taubin_2x2(points, topo, normals, vertices, edge_weights, b1, b2):
+def _taubin_2x2(
+    points: np.ndarray, topo: MeshTopology, normals: np.ndarray, vertices: np.ndarray,
+    edge_weights: np.ndarray | None, b1: np.ndarray, b2: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Taubin's tensor in the (b1, b2) basis: ``k1, k2`` (M,) and the k1 eigenvector (M, 2)."""
     from .normals import face_areas
 
     if edge_weights is None:
@@ -236,7 +240,10 @@ def _taubin_2x2(points, topo, normals, vertices, edge_weights, b1, b2):
     return k1, k2, v
 
 
-def _normal_lsq_2x2(points, topo, normals, vertices, b1, b2):
+def _normal_lsq_2x2(
+    points: np.ndarray, topo: MeshTopology, normals: np.ndarray, vertices: np.ndarray,
+    b1: np.ndarray, b2: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Least-squares fit of the tangent tensor to eq. 8's k_ij over the face-sharing 1-ring."""
     owner, j = ring_samples(topo, vertices, 1)
     i = vertices[owner]
@@ -262,7 +269,10 @@ def _normal_lsq_2x2(points, topo, normals, vertices, b1, b2):
     return k1, k2, v
 
 
-def _quadric_2x2(points, topo, normals, vertices, b1, b2, rings):
+def _quadric_2x2(
+    points: np.ndarray, topo: MeshTopology, normals: np.ndarray, vertices: np.ndarray,
+    b1: np.ndarray, b2: np.ndarray, rings: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Height-field quadric fit ``z = A x^2 + B xy + C y^2 + D x + E y + F`` on ``rings``.
 
     The constant term lets the patch miss the (possibly noisy) centre vertex; the linear terms
@@ -346,7 +356,9 @@ def _split_triangles(topo: MeshTopology) -> tuple[np.ndarray, np.ndarray]:
     return tris, w
 
 
-def _rotate_into(u: np.ndarray, v: np.ndarray, n_old: np.ndarray, n_new: np.ndarray):
+def _rotate_into(
+    u: np.ndarray, v: np.ndarray, n_old: np.ndarray, n_new: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Rotate tangent axes (u, v) of normal ``n_old`` about ``n_old x n_new`` onto ``n_new``."""
     ndot = np.einsum("ij,ij->i", n_old, n_new)
     perp = n_new - ndot[:, None] * n_old
@@ -360,7 +372,10 @@ def _rotate_into(u: np.ndarray, v: np.ndarray, n_old: np.ndarray, n_new: np.ndar
     return nu, nv
 
 
-def _rusinkiewicz_2x2(points, topo, normals, vertices, b1, b2):
+def _rusinkiewicz_2x2(
+    points: np.ndarray, topo: MeshTopology, normals: np.ndarray, vertices: np.ndarray,
+    b1: np.ndarray, b2: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Rusinkiewicz (2004): per-face second fundamental form fitted to the normal differences
     along its edges, re-expressed in each corner vertex's tangent frame, area-averaged."""
     tris, tw = _split_triangles(topo)

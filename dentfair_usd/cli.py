@@ -17,13 +17,24 @@ from typing import Any
 import click
 
 from . import __version__
-from .core.options import METHODS, MODES, DentFairOptions
+from .core import options as _options
+from .core.options import DentFairOptions
 from .frames import format_frames, parse_frames
 
-__all__ = ["main", "cli", "option_docs", "option_flags"]
+__all__ = ["main", "cli", "option_choices", "option_docs", "option_flags"]
 
 _TYPES = {"float": float, "int": int, "str": str}
-_CHOICES = {"mode": MODES, "method": METHODS}
+
+
+def option_choices() -> dict[str, tuple[str, ...]]:
+    """Allowed values of the string options, by the core's convention of a module-level tuple
+    named after the field (``mode`` -> ``MODES``, ``fill`` -> ``FILLS``)."""
+    out = {}
+    for f in dataclasses.fields(DentFairOptions):
+        choices = getattr(_options, f.name.upper() + "S", None)
+        if str(f.type) == "str" and isinstance(choices, tuple):
+            out[f.name] = choices
+    return out
 
 
 def option_docs() -> dict[str, str]:
@@ -39,13 +50,14 @@ def option_flags(skip: tuple[str, ...] = ()) -> Callable:
     """Decorator adding one ``--flag`` per ``DentFairOptions`` field (default ``None``: the
     schema's value, else the dataclass default, applies)."""
     docs = option_docs()
+    choices = option_choices()
     defaults = DentFairOptions()
 
     def deco(f: Callable) -> Callable:
         for fld in reversed(dataclasses.fields(DentFairOptions)):
             if fld.name in skip:
                 continue
-            kind = click.Choice(_CHOICES[fld.name]) if fld.name in _CHOICES else \
+            kind = click.Choice(choices[fld.name]) if fld.name in choices else \
                 _TYPES[str(fld.type)]
             help_ = f"{docs.get(fld.name, '')} [default: {getattr(defaults, fld.name)}]"
             f = click.option("--" + fld.name.replace("_", "-"), fld.name, type=kind,

@@ -3,8 +3,9 @@
 
 One attribute ``dentfair:<camelCase>`` per field except ``method``: type from the field's
 annotation, fallback = the dataclass default, doc = the field's entry in the class docstring,
-``allowedTokens`` for ``mode``. Run through ``scripts/gen_schema.sh``, which then runs
-usdGenSchema to produce ``generatedSchema.usda`` and ``plugInfo.json``.
+``allowedTokens`` for the string options with a tuple of choices (``MODES``, ...). Run
+through ``scripts/gen_schema.sh``, which then runs usdGenSchema to produce
+``generatedSchema.usda`` and ``plugInfo.json``.
 """
 
 from __future__ import annotations
@@ -16,8 +17,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from dentfair_usd.cli import option_docs  # noqa: E402
-from dentfair_usd.core.options import MODES, DentFairOptions, usd_attribute_name  # noqa: E402
+from dentfair_usd.cli import option_choices, option_docs  # noqa: E402
+from dentfair_usd.core.options import DentFairOptions, usd_attribute_name  # noqa: E402
 
 USD_TYPES = {"str": "token", "float": "double", "int": "int"}  # double: exact defaults
 
@@ -68,14 +69,15 @@ def _literal(value: object) -> str:
 
 def schema_source() -> str:
     docs = option_docs()
+    choices = option_choices()
     defaults = DentFairOptions()
     lines = [HEADER]
     for f in dataclasses.fields(DentFairOptions):
         if f.name == "method":
             continue
         meta = []
-        if f.name == "mode":
-            meta.append("allowedTokens = [" + ", ".join(f'"{m}"' for m in MODES) + "]")
+        if f.name in choices:
+            meta.append("allowedTokens = [" + ", ".join(f'"{m}"' for m in choices[f.name]) + "]")
         doc = docs.get(f.name, "").replace("``", "").replace('"', "'")
         meta.append(f'doc = "{doc}"')
         body = "\n".join(f"        {m}" for m in meta)

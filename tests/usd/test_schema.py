@@ -6,6 +6,7 @@ from pathlib import Path
 from pxr import Sdf, Usd
 
 import dentfair_usd.usd  # noqa: F401
+from dentfair_usd.cli import option_choices
 from dentfair_usd.core.options import DentFairOptions, usd_attribute_name
 from dentfair_usd.usd.schema import (
     SCHEMA_NAME,
@@ -40,6 +41,10 @@ def test_schema_attributes_mirror_options():
         assert fallback == getattr(defaults, f.name), (name, fallback)
     assert list(d.GetAttributeDefinition("dentfair:mode").GetMetadata("allowedTokens")) == [
         "dent", "wrinkle", "both"]
+    for name, choices in option_choices().items():
+        if name != "method":
+            tokens = d.GetAttributeDefinition(usd_attribute_name(name)).GetMetadata("allowedTokens")
+            assert list(tokens) == list(choices), name
 
 
 def test_schema_folder_holds_the_plugin():
@@ -79,5 +84,7 @@ def test_settings_round_trip():
     apply_api(prim)
     assert prim.HasAPI(SCHEMA_NAME)
     assert read_schema_settings(prim) == {}  # fallbacks only: nothing authored
-    author_schema_settings(prim, {"mode": "wrinkle", "strength": 0.5, "order": 1})
-    assert read_schema_settings(prim) == {"mode": "wrinkle", "strength": 0.5, "order": 1}
+    an_int = next(f.name for f in dataclasses.fields(DentFairOptions) if str(f.type) == "int")
+    settings = {"mode": "wrinkle", "strength": 0.5, an_int: 7}
+    author_schema_settings(prim, settings)
+    assert read_schema_settings(prim) == settings

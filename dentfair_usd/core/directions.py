@@ -125,6 +125,7 @@ def relax_directions(
     locked: np.ndarray,
     iterations: int,
     anchor: float = np.inf,
+    guide: np.ndarray | None = None,
 ) -> np.ndarray:
     """Sign-invariant Laplacian relaxation of the line field, seeds held (paper section 4).
 
@@ -144,6 +145,13 @@ def relax_directions(
     iterations : int
     anchor : float > 0
         Seed hold strength; ``inf`` locks them.
+    guide : (M,) complex, optional
+        A local estimate of the *axis* (either principal direction) with its confidence as
+        modulus, e.g. ``(k1 - k2) exp(2 i phi1)`` scaled. Each sweep also pulls a vertex
+        toward whichever of the guide's two perpendicular axes is nearer its current field
+        (``+guide`` or ``-guide``), so a propagated direction that drifted (parallel transport
+        along a curved valley is not the principal frame) snaps back to the surface's own
+        frame where that is well defined.
 
     Returns
     -------
@@ -162,8 +170,13 @@ def relax_directions(
         hold = anchor * deg[locked]
         denom = deg.copy()
         denom[locked] += hold
+    g_mod = np.zeros(n) if guide is None else np.abs(guide)
+    denom = denom + g_mod
     for _ in range(int(iterations)):
         s = carry @ z
+        if guide is not None:
+            side = np.where(np.real(guide * np.conj(s)) >= 0, 1.0, -1.0)
+            s = s + side * guide
         if hold is None:
             z = s / denom
             z[locked] = target

@@ -38,6 +38,7 @@ __all__ = [
     "anisotropic_weights",
     "anisotropic_operator",
     "solve_fairing",
+    "curvature_fill",
     "explicit_fairing",
     "blend",
     "dentfair_frame",
@@ -254,6 +255,75 @@ def solve_fairing(
     return out
 
 
+def curvature_fill(
+    stiffness: sp.csr_matrix,
+    mass: np.ndarray,
+    points: np.ndarray,
+    free: np.ndarray,
+    topo: MeshTopology,
+    tensors: np.ndarray,
+    triangles: np.ndarray,
+    tri_weights: np.ndarray,
+    normal_iterations: int = 4,
+    metric_passes: int = 2,
+) -> np.ndarray:
+    """Fill the dent to the surrounding *curvature*: a rest-curvature anisotropic fairing.
+
+    Polynomial fills (order 1 or 2) interpolate positions, so on a sphere or a bent neck they
+    sag below the arc by roughly ``span^4 / 384 R^3``. Here the Laplacian of the surface is
+    interpolated instead, as its normal part ``eta`` (the normal curvature across the dent)
+    and its small tangential part ``tau``, both read on the fixed ring around the free set and
+    carried across it harmonically (along the dent's direction, through the same anisotropic
+    operator); the surface then solves ``K x = -M (eta n(x) + tau)``, which a sphere or a
+    cylinder satisfy exactly. The normals ``n(x)`` come from the previous iterate (a few
+    fixed-point iterations, started from the input), and the operator is rebuilt on the
+    filled surface ``metric_passes`` times, since the dent's slopes distort the input's metric.
+
+    Parameters
+    ----------
+    stiffness : (M, M) sparse, :func:`anisotropic_stiffness` of ``points``
+    mass : (M,) float
+    points : (M, 3) float
+    free : (M,) bool
+        The unknowns; their faces must be complete.
+    topo : MeshTopology
+        For the normals.
+    tensors : (M, 3, 3) float
+        The diffusion tensors, to rebuild the operator on the filled surface.
+    triangles, tri_weights
+        As for :func:`anisotropic_stiffness`.
+    normal_iterations : int
+        Fixed-point iterations on the normals per pass.
+    metric_passes : int
+        Rebuilds of the operator on the current fill.
+
+    Returns
+    -------
+    (M, 3) float64: ``points`` with the free rows replaced.
+    """
+    fixed = ~free
+    inv = np.divide(1.0, mass, out=np.zeros_like(mass), where=mass > 0)
+    lap = -(stiffness @ points) * inv[:, None]
+    n0 = vertex_normals(points, topo)
+    eta = np.einsum("ij,ij->i", lap, n0)
+    boundary = np.concatenate([eta[:, None], lap - eta[:, None] * n0], axis=1)[fixed]
+    x = np.array(points, dtype=np.float64)
+    k = stiffness
+    m = mass
+    for _ in range(int(metric_passes) + 1):
+        k_u = k[free]
+        lu = spla.splu(k_u[:, free].tocsc(), permc_spec="MMD_AT_PLUS_A")
+        k_uf = k_u[:, fixed]
+        carried = lu.solve(-(k_uf @ boundary))  # harmonic interpolation of (eta, tau)
+        rhs0 = -(k_uf @ points[fixed])
+        m_u = m[free][:, None]
+        for _ in range(max(int(normal_iterations), 1)):
+            n = vertex_normals(x, topo)[free]
+            x[free] = lu.solve(rhs0 - m_u * (carried[:, :1] * n + carried[:, 1:]))
+        k, m = anisotropic_stiffness(x, triangles, tri_weights, tensors)
+    return x
+
+
 def anisotropic_weights(
     points: np.ndarray,
     normals: np.ndarray,
@@ -372,6 +442,25 @@ def blend(
     return p
 
 
+def normal_part(correction: np.ndarray, surface: np.ndarray, topo: MeshTopology) -> np.ndarray:
+    """The component of a correction along the corrected surface's normals.
+
+    The fill's tangential motion is only a re-spacing of vertices along the surface (it would
+    slide texture and skew quads); the dent is the normal part.
+
+    Parameters
+    ----------
+    correction, surface : (M, 3) float
+    topo : MeshTopology
+
+    Returns
+    -------
+    (M, 3) float64
+    """
+    n = vertex_normals(surface, topo)
+    return np.einsum("ij,ij->i", correction, n)[:, None] * n
+
+
 def dent_zone(
     ring: np.ndarray,
     curvature: np.ndarray,
@@ -415,7 +504,8 @@ def dent_zone(
     below = np.flatnonzero(mean[1:] <= 0)
     if below.size == 0:
         return reached
-    inflection = int(below[0]) + 1
+    last = int(below[0])  # last ring still concave; interpolate where the mean crosses zero
+    inflection = last + mean[last] / max(mean[last] - mean[last + 1], 1e-300)
     # The seed band's half-width: how many erosions it survives.
     band = np.zeros(ring.size, dtype=bool)
     band[seeds] = True
@@ -425,7 +515,7 @@ def dent_zone(
         band &= (adjacency @ band.astype(np.float64)) >= deg
         half += 1
     sigma = half - 1 + inflection
-    return reached & (ring <= int(np.ceil(width * sigma)) - (half - 1))
+    return reached & (ring <= np.ceil(width * sigma - (half - 1)))
 
 
 def dentfair_frame(
@@ -484,8 +574,15 @@ def dentfair_frame(
     field, ring = propagate_directions(frames, m, seeds, z_seed)
     locked = np.zeros(m, dtype=bool)
     locked[seeds] = True
+    guide = None
+    if options.curvature_guidance > 0:
+        k1, k2, g1, _ = principal_curvatures(p, sub, normals)
+        spread = k1 - k2
+        scale = float(np.median(spread[seeds])) or 1.0
+        guide = (options.curvature_guidance * np.minimum(spread / scale, 1.0)
+                 * directions_to_field(g1, frames.b1, frames.b2))
     field = relax_directions(frames, field, locked, options.direction_iterations,
-                             options.seed_anchor)
+                             options.seed_anchor, guide)
     directions = field_to_directions(field, frames.b1, frames.b2)
     coherence = np.abs(field)
 
@@ -504,13 +601,16 @@ def dentfair_frame(
         f = anisotropic_weights(p, normals, directions, coherence, rows, cols,
                                 options.anisotropy)
         op = anisotropic_operator(f, rows, cols, m, m)
-        fixed = explicit_fairing(op, p, np.where(free, e, 0.0), options.iterations,
-                                 options.order)
+        fixed = explicit_fairing(op, p, np.where(free, e, 0.0), options.iterations)
     else:
         tensors = diffusion_tensors(directions, coherence, normals, options.anisotropy)
-        stiff, mass = anisotropic_stiffness(p, region.fem_triangles, region.fem_weights, tensors)
-        solved = solve_fairing(stiff, mass, p, free, options.order)
-        fixed = p + np.where(free, e, 0.0)[:, None] * (solved - p)
+        tris, tri_w = region.fem_triangles, region.fem_weights
+        stiff, mass = anisotropic_stiffness(p, tris, tri_w, tensors)
+        if options.fill == "curvature":
+            solved = curvature_fill(stiff, mass, p, free, sub, tensors, tris, tri_w)
+        else:
+            solved = solve_fairing(stiff, mass, p, free, 1 if options.fill == "chord" else 2)
+        fixed = p + np.where(free, e, 0.0)[:, None] * normal_part(solved - p, solved, sub)
 
     # Step 7: blend the pulled area into the rest.
     fixed = blend(fixed, sub, np.where(free, e, 0.0), options.blend_iterations, nr)

@@ -10,10 +10,11 @@ from __future__ import annotations
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
-__all__ = ["MODES", "METHODS", "DentFairOptions", "usd_attribute_name"]
+__all__ = ["MODES", "METHODS", "FILLS", "DentFairOptions", "usd_attribute_name"]
 
 MODES = ("dent", "wrinkle", "both")
 METHODS = ("dentfair", "laplacian", "taubin")
+FILLS = ("curvature", "biharmonic", "chord")
 
 
 @dataclass(frozen=True)
@@ -38,17 +39,22 @@ class DentFairOptions:
     seed_anchor : float > 0
         How strongly seeds hold their own direction during the relaxation, relative to their
         neighbours (``inf`` locks them, as the paper does; finite values let noisy seeds agree).
+    curvature_guidance : float >= 0
+        Pull of the surface's own principal frame on the relaxed direction field, where the
+        principal curvatures differ (0: the paper's pure propagation and relaxation).
     anisotropy : float in (0, 1]
         Coupling along the valley relative to across it (1 is isotropic smoothing).
     zone_width : float >= 0
         Radius of the fairing zone around the seeds, in the dent's half-widths (read from the
         curvature profile); 0 fairs every painted vertex the front reaches.
-    order : {1, 2}
-        1: the paper's eq. 3 operator (converges to a straight chord across the dent);
-        2: the operator applied twice, which fills the dent to the surrounding curvature.
+    fill : {"curvature", "biharmonic", "chord"}
+        How the converged fairing fills the dent: ``"curvature"`` carries the surrounding
+        curvature across it (exact on spheres and cylinders); ``"biharmonic"`` is eq. 3's
+        operator applied twice (matches the slope at both sides); ``"chord"`` is eq. 3 run
+        to convergence (a straight chord across the dent, the paper's fixed point).
     iterations : int >= 0
-        0: solve for the converged fixed point (fast path, envelope blends the correction).
-        N > 0: the paper's N explicit sweeps, envelope as the per-sweep step.
+        0: the converged fill above (the fast path; the envelope scales the correction).
+        N > 0: the paper's N explicit sweeps of eq. 3, the envelope as each sweep's step.
     blend_iterations : int >= 0
         Final plain Laplacian sweeps that join the pulled area to the rest (paper step 7).
     baseline_iterations : int >= 1
@@ -62,9 +68,10 @@ class DentFairOptions:
     curvature_smoothing: int = 3
     direction_iterations: int = 20
     seed_anchor: float = 1.0
+    curvature_guidance: float = 1.0
     anisotropy: float = 0.01
     zone_width: float = 4.0
-    order: int = 2
+    fill: str = "curvature"
     iterations: int = 0
     blend_iterations: int = 0
     baseline_iterations: int = 20
@@ -82,6 +89,10 @@ class DentFairOptions:
             raise ValueError(f"seed_anchor must be > 0, got {self.seed_anchor}")
         if not 0.0 < float(self.anisotropy) <= 1.0:
             raise ValueError(f"anisotropy must be in (0, 1], got {self.anisotropy}")
+        if not float(self.curvature_guidance) >= 0:
+            raise ValueError(
+                f"curvature_guidance must be >= 0, got {self.curvature_guidance}"
+            )
         if not float(self.zone_width) >= 0:
             raise ValueError(f"zone_width must be >= 0, got {self.zone_width}")
         for name in ("curvature_smoothing", "direction_iterations", "iterations",
@@ -91,8 +102,8 @@ class DentFairOptions:
         n_base = self.baseline_iterations
         if int(n_base) != n_base or n_base < 1:
             raise ValueError(f"baseline_iterations must be >= 1, got {self.baseline_iterations}")
-        if self.order not in (1, 2):
-            raise ValueError(f"order must be 1 or 2, got {self.order}")
+        if self.fill not in FILLS:
+            raise ValueError(f"fill must be one of {FILLS}, got {self.fill!r}")
 
     @classmethod
     def from_kwargs(cls, **kwargs: Any) -> DentFairOptions:

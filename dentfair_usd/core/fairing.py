@@ -266,6 +266,7 @@ def curvature_fill(
     tri_weights: np.ndarray,
     normal_iterations: int = 4,
     metric_passes: int = 2,
+    smooth_rings: int = 0,
 ) -> np.ndarray:
     """Fill the dent to the surrounding *curvature*: a rest-curvature anisotropic fairing.
 
@@ -296,6 +297,8 @@ def curvature_fill(
         Fixed-point iterations on the normals per pass.
     metric_passes : int
         Rebuilds of the operator on the current fill.
+    smooth_rings : int
+        Rings of averaging of the boundary samples over the fixed vertices.
 
     Returns
     -------
@@ -306,7 +309,16 @@ def curvature_fill(
     lap = -(stiffness @ points) * inv[:, None]
     n0 = vertex_normals(points, topo)
     eta = np.einsum("ij,ij->i", lap, n0)
-    boundary = np.concatenate([eta[:, None], lap - eta[:, None] * n0], axis=1)[fixed]
+    values = np.concatenate([eta[:, None], lap - eta[:, None] * n0], axis=1)
+    # Linear FEM's pointwise Laplacian carries a mesh pattern on irregular or diagonally split
+    # triangles; averaging it over the fixed vertices keeps the boundary samples unbiased.
+    weight = fixed.astype(np.float64)
+    adj = topo.adjacency
+    for _ in range(int(smooth_rings)):
+        num = adj @ (values * weight[:, None]) + values * weight[:, None]
+        den = adj @ weight + weight
+        values = np.where(fixed[:, None], num / np.maximum(den, 1e-300)[:, None], values)
+    boundary = values[fixed]
     x = np.array(points, dtype=np.float64)
     k = stiffness
     m = mass
@@ -442,6 +454,44 @@ def blend(
     return p
 
 
+def curvature_roughness(points: np.ndarray, topo: MeshTopology, free: np.ndarray) -> float:
+    """How unevenly a filled surface is curved over and around the fill: sum of squared mean
+    curvature differences across the edges touching the free vertices (quadric fit).
+
+    Used to choose between candidate fills: the surface a dent was pressed into is, over the
+    dent's span, as evenly curved as its surroundings; a fill that sags, bulges or leaves
+    part of the dent shows as a change of curvature.
+    """
+    edges = topo.edges
+    touch = free[edges[:, 0]] | free[edges[:, 1]]
+    e = edges[touch]
+    verts = np.unique(e)
+    n = vertex_normals(points, topo)
+    k1, k2, _, _ = principal_curvatures(points, topo, n, verts)
+    mean = np.zeros(topo.n_vertices)
+    mean[verts] = 0.5 * (k1 + k2)
+    return float(np.sum((mean[e[:, 0]] - mean[e[:, 1]]) ** 2))
+
+
+def pick_smoothest(
+    candidates: list[np.ndarray], points: np.ndarray, topo: MeshTopology, free: np.ndarray
+) -> np.ndarray:
+    """The candidate fill whose curvature varies least (see :func:`curvature_roughness`).
+
+    The first two candidates are the linear (always stable) fills; a later candidate that
+    moves any vertex further than twice their largest move, or is not finite, is dropped, so
+    a diverging fixed-point fill can never be chosen.
+    """
+    move = [np.abs(c[free] - points[free]).max() if free.any() else 0.0 for c in candidates]
+    bound = 2.0 * max(move[:2])
+    scores = []
+    for c, mv in zip(candidates, move, strict=True):
+        ok = np.all(np.isfinite(c)) and mv <= bound
+        r = curvature_roughness(c, topo, free) if ok else np.inf
+        scores.append(r if np.isfinite(r) else np.inf)
+    return candidates[int(np.argmin(scores))]
+
+
 def normal_part(correction: np.ndarray, surface: np.ndarray, topo: MeshTopology) -> np.ndarray:
     """The component of a correction along the corrected surface's normals.
 
@@ -461,6 +511,31 @@ def normal_part(correction: np.ndarray, surface: np.ndarray, topo: MeshTopology)
     return np.einsum("ij,ij->i", correction, n)[:, None] * n
 
 
+NOISE_THRESHOLD = 0.05
+DENOISE_ITERATIONS = 30
+NOISY_MIN_COMPONENT = 12
+
+
+def noise_level(points: np.ndarray, topo: MeshTopology, normals: np.ndarray, n_rows: int) -> float:
+    """Robust high-frequency roughness of a surface, in edge lengths.
+
+    The normal component of the umbrella Laplacian is smooth on a smooth surface (it is the
+    curvature times the squared edge length); noise makes it jump from vertex to vertex. The
+    level is 1.4826 MAD of that component minus its own umbrella mean, over the first
+    ``n_rows`` vertices, divided by the median edge length: about 0 on clean meshes, and about
+    the noise sigma over the edge length on noisy ones.
+    """
+    from .smoothing import umbrella_operator
+
+    avg = umbrella_operator(topo)
+    lap = np.einsum("ij,ij->i", avg @ points - points, normals)
+    high = (lap - avg @ lap)[:n_rows]
+    e = topo.edges
+    h = float(np.median(np.linalg.norm(points[e[:, 0]] - points[e[:, 1]], axis=1)))
+    spread = 1.4826 * float(np.median(np.abs(high - np.median(high))))
+    return spread / max(h, 1e-300)
+
+
 def dent_zone(
     ring: np.ndarray,
     curvature: np.ndarray,
@@ -468,14 +543,17 @@ def dent_zone(
     seeds: np.ndarray,
     sign: int,
     width: float,
+    anomaly: float = 0.1,
 ) -> np.ndarray:
-    """The vertices the dent occupies: grown from the seeds to ``width`` of its half-widths.
+    """The vertices the dent occupies: where its curvature stands out, grown by a margin.
 
-    The half-width ``sigma`` (in rings) is read off the curvature profile: the valley floor
-    stays concave out to its inflection, where the ring-mean curvature first drops to the
-    region's median; ``sigma`` is the seed band's own half-width plus the rings out to the
-    inflection. For a Gaussian cross-section that is one standard deviation, and
-    ``width = 4`` takes everything the dent moved by more than 0.03 % of its depth.
+    The dent's curvature anomaly (concave floor, convex flanks) is the set of reached vertices
+    whose smoothed curvature differs from the region's median by more than ``anomaly`` times
+    the seeds' median excess. That set follows the valley wherever it runs, even where the
+    seeds do not cover it. It is then grown until its radius reaches ``width`` half-widths
+    ``sigma`` of the dent, ``sigma`` being read off the ring profile (the seed band's own
+    half-width plus the rings out to the inflection, where the ring-mean curvature first
+    drops to the median). For a Gaussian cross-section ``sigma`` is one standard deviation.
 
     Parameters
     ----------
@@ -490,6 +568,8 @@ def dent_zone(
         +1 for valleys (dents), -1 for ridges (wrinkles).
     width : float
         Zone radius in half-widths; 0 takes every reached vertex.
+    anomaly : float
+        Fraction of the seeds' excess curvature that marks a vertex as part of the dent.
 
     Returns
     -------
@@ -515,7 +595,13 @@ def dent_zone(
         band &= (adjacency @ band.astype(np.float64)) >= deg
         half += 1
     sigma = half - 1 + inflection
-    return reached & (ring <= np.ceil(width * sigma - (half - 1)))
+    peak = float(np.median(excess[seeds]))
+    zone = reached & (np.abs(excess) > anomaly * peak)
+    zone[seeds] = True
+    # The anomaly reaches about 2.8 sigma from the floor; grow it to width * sigma.
+    for _ in range(int(np.ceil(max(width - 2.8, 0.0) * sigma))):
+        zone |= reached & ((adjacency @ zone.astype(np.float64)) > 0)
+    return zone
 
 
 def dentfair_frame(
@@ -548,19 +634,34 @@ def dentfair_frame(
     region = regions.get(envelope > 0)
     sub = region.topology
     nr, m = region.n_region, region.vertices.size
-    p = out[region.vertices]
+    p_in = out[region.vertices]
     e = envelope[region.vertices]
+    p = p_in
     normals = vertex_normals(p, sub, left_handed=left_handed)
+    if options.denoise == "auto" and noise_level(p, sub, normals, nr) > NOISE_THRESHOLD:
+        # Scanner-like noise hides the valley and makes every curvature estimate random: work
+        # on a denoised copy of the painted region (the envelope still scales the result).
+        from .smoothing import taubin_smooth
+
+        mask = np.zeros(m)
+        mask[:nr] = 1.0
+        p = taubin_smooth(p_in, sub, mask, DENOISE_ITERATIONS)
+        normals = vertex_normals(p, sub, left_handed=left_handed)
 
     # Step 2: fast curvature, seeds on the valley (or ridge).
     k = fast_curvature(p, sub, normals)[:nr]
     edges = sub.edges
     h = float(np.median(np.linalg.norm(p[edges[:, 0]] - p[edges[:, 1]], axis=1)))
+    denoised = p is not p_in
     seeds, kind = select_seeds(
         k, region.region_adjacency, options.mode, options.seed_threshold,
-        options.curvature_smoothing, floor=1e-3 / max(h, 1e-300),
+        options.curvature_smoothing + (2 if denoised else 0), floor=1e-3 / max(h, 1e-300),
+        # Residual noise forms small blobs; a valley is a long curve of seeds.
+        min_component=NOISY_MIN_COMPONENT if denoised else 3,
     )
     if seeds.size == 0:
+        if denoised:
+            out[region.vertices[:nr]] = (p_in + e[:, None] * normal_part(p - p_in, p, sub))[:nr]
         return out, 0
 
     # Step 3: precise curvature at the seeds; the direction across the valley.
@@ -602,15 +703,23 @@ def dentfair_frame(
                                 options.anisotropy)
         op = anisotropic_operator(f, rows, cols, m, m)
         fixed = explicit_fairing(op, p, np.where(free, e, 0.0), options.iterations)
+        fixed = p_in + normal_part(fixed - p_in, fixed, sub)
     else:
         tensors = diffusion_tensors(directions, coherence, normals, options.anisotropy)
         tris, tri_w = region.fem_triangles, region.fem_weights
         stiff, mass = anisotropic_stiffness(p, tris, tri_w, tensors)
         if options.fill == "curvature":
             solved = curvature_fill(stiff, mass, p, free, sub, tensors, tris, tri_w)
+        elif options.fill == "auto":
+            iso = diffusion_tensors(directions, np.zeros(m), normals, 1.0)
+            k_iso, m_iso = anisotropic_stiffness(p, tris, tri_w, iso)
+            candidates = [solve_fairing(stiff, mass, p, free, 2),
+                          solve_fairing(k_iso, m_iso, p, free, 2),
+                          curvature_fill(k_iso, m_iso, p, free, sub, iso, tris, tri_w)]
+            solved = pick_smoothest(candidates, p, sub, free)
         else:
             solved = solve_fairing(stiff, mass, p, free, 1 if options.fill == "chord" else 2)
-        fixed = p + np.where(free, e, 0.0)[:, None] * normal_part(solved - p, solved, sub)
+        fixed = p_in + e[:, None] * normal_part(solved - p_in, solved, sub)
 
     # Step 7: blend the pulled area into the rest.
     fixed = blend(fixed, sub, np.where(free, e, 0.0), options.blend_iterations, nr)

@@ -10,11 +10,12 @@ from __future__ import annotations
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
-__all__ = ["MODES", "METHODS", "FILLS", "DentFairOptions", "usd_attribute_name"]
+__all__ = ["MODES", "METHODS", "FILLS", "DENOISE", "DentFairOptions", "usd_attribute_name"]
 
 MODES = ("dent", "wrinkle", "both")
 METHODS = ("dentfair", "laplacian", "taubin")
-FILLS = ("curvature", "biharmonic", "chord")
+FILLS = ("auto", "biharmonic", "curvature", "chord")
+DENOISE = ("auto", "off")
 
 
 @dataclass(frozen=True)
@@ -47,11 +48,18 @@ class DentFairOptions:
     zone_width : float >= 0
         Radius of the fairing zone around the seeds, in the dent's half-widths (read from the
         curvature profile); 0 fairs every painted vertex the front reaches.
-    fill : {"curvature", "biharmonic", "chord"}
-        How the converged fairing fills the dent: ``"curvature"`` carries the surrounding
-        curvature across it (exact on spheres and cylinders); ``"biharmonic"`` is eq. 3's
-        operator applied twice (matches the slope at both sides); ``"chord"`` is eq. 3 run
-        to convergence (a straight chord across the dent, the paper's fixed point).
+    fill : {"auto", "biharmonic", "curvature", "chord"}
+        How the converged fairing fills the dent. ``"biharmonic"``: eq. 3's anisotropic
+        operator applied twice (matches the slope on both sides). ``"curvature"``: carries the
+        surrounding curvature across the dent (exact on spheres; isotropic operator
+        recommended, it can diverge with a strongly anisotropic one). ``"chord"``: eq. 3 run to
+        convergence, a straight chord across the dent (the paper's fixed point). ``"auto"``
+        (default): computes the anisotropic and isotropic biharmonic fills and the isotropic
+        curvature fill and keeps the one whose mean curvature varies least over the fill.
+    denoise : {"auto", "off"}
+        ``"auto"``: when the painted region is rough from vertex to vertex (scanner-like
+        noise), work on a Taubin-smoothed copy of it, so noise is neither taken for valleys nor
+        left in the filled dent; the region comes back smoothed, scaled by the envelope.
     iterations : int >= 0
         0: the converged fill above (the fast path; the envelope scales the correction).
         N > 0: the paper's N explicit sweeps of eq. 3, the envelope as each sweep's step.
@@ -68,10 +76,11 @@ class DentFairOptions:
     curvature_smoothing: int = 3
     direction_iterations: int = 20
     seed_anchor: float = 1.0
-    curvature_guidance: float = 1.0
+    curvature_guidance: float = 4.0
     anisotropy: float = 0.01
-    zone_width: float = 4.0
-    fill: str = "curvature"
+    zone_width: float = 3.5
+    fill: str = "auto"
+    denoise: str = "auto"
     iterations: int = 0
     blend_iterations: int = 0
     baseline_iterations: int = 20
@@ -102,6 +111,8 @@ class DentFairOptions:
         n_base = self.baseline_iterations
         if int(n_base) != n_base or n_base < 1:
             raise ValueError(f"baseline_iterations must be >= 1, got {self.baseline_iterations}")
+        if self.denoise not in DENOISE:
+            raise ValueError(f"denoise must be one of {DENOISE}, got {self.denoise!r}")
         if self.fill not in FILLS:
             raise ValueError(f"fill must be one of {FILLS}, got {self.fill!r}")
 

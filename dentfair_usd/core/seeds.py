@@ -40,6 +40,7 @@ def select_seeds(
     smoothing: int = 2,
     min_component: int = 3,
     floor: float = 0.0,
+    crest: float = 0.7,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Pick the valley vertices: curvature far above the region's typical value.
 
@@ -65,6 +66,10 @@ def select_seeds(
     floor : float >= 0
         Absolute excess (1/length) a seed must also exceed; keeps clean surfaces seedless
         where the spread is ~0.
+    crest : float in [0, 1]
+        A seed must also reach this fraction of the largest excess within two rings (of the
+        one-ring averaged curvature): it keeps the seeds on the valley's floor line, not on its
+        slopes, where the principal frame swaps and the direction across is undefined.
 
     Returns
     -------
@@ -81,9 +86,15 @@ def select_seeds(
     spread = 1.4826 * np.median(np.abs(dev))
     cut = max(threshold * spread, floor)
     signs = {"dent": (1,), "wrinkle": (-1,), "both": (1, -1)}[mode]
+    local = graph_average(curvature, adjacency, min(smoothing, 1)) - med
+    closed = (adjacency + sp.identity(adjacency.shape[0], format="csr")).tocsr()
+    two = (closed @ closed).tocsr()
+    two.data[:] = 1.0  # a 0/1 two-ring mask, not path counts
     seeds, kinds = [], []
     for s in signs:
-        idx = np.flatnonzero(s * dev > cut)
+        excess = np.maximum(s * local, 0.0)
+        near_max = two.multiply(excess[None, :]).max(axis=1).toarray().ravel()
+        idx = np.flatnonzero((s * dev > cut) & (excess >= crest * near_max))
         if idx.size == 0:
             continue
         sub = adjacency[idx][:, idx]

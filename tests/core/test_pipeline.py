@@ -60,8 +60,7 @@ def test_strength_scales_the_correction(neck):
 
 
 def test_paper_finite_iterations_option_improves_the_dent(neck):
-    out = remove_dents(neck.dented, neck.counts, neck.indices, neck.envelope, iterations=200,
-                       order=1)
+    out = remove_dents(neck.dented, neck.counts, neck.indices, neck.envelope, iterations=200)
     assert normal_residual_ratio(neck, out) < 0.9
 
 
@@ -114,6 +113,33 @@ def test_bad_input_raises_a_clear_value_error(change, message):
     with pytest.raises(ValueError, match=message):
         remove_dents(args["points"], args["counts"], args["indices"], args["envelope"],
                      mode=args["mode"], **extra)
+
+
+@pytest.mark.parametrize("fill", ["auto", "biharmonic", "curvature", "chord"])
+def test_every_fill_improves_the_straight_neck(neck, fill):
+    out = remove_dents(neck.dented, neck.counts, neck.indices, neck.envelope, fill=fill)
+    assert normal_residual_ratio(neck, out) < (0.3 if fill == "chord" else 0.05)
+
+
+def test_noise_is_not_taken_for_valleys(neck):
+    """Scanner-like noise on a clean neck: denoised, but no dent is invented."""
+    rng = np.random.default_rng(5)
+    noisy = neck.truth + rng.normal(0.0, 0.007, neck.truth.shape) * (neck.envelope > 0)[:, None]
+    fairer = DentFairer(neck.counts, neck.indices, len(noisy))
+    result = fairer.fix(noisy, neck.envelope)
+    assert result.n_seeds == 0
+    # The painted band is smoothed toward the cylinder, never pushed off it.
+    away = neck.envelope == 1
+    before = np.abs(np.linalg.norm(noisy[away, :2], axis=1) - 1).mean()
+    after = np.abs(np.linalg.norm(result.points[away, :2], axis=1) - 1).mean()
+    assert after < 0.5 * before
+
+
+def test_denoise_off_leaves_a_clean_looking_region_alone(neck):
+    rng = np.random.default_rng(5)
+    noisy = neck.truth + rng.normal(0.0, 0.007, neck.truth.shape) * (neck.envelope > 0)[:, None]
+    out = remove_dents(noisy, neck.counts, neck.indices, neck.envelope, denoise="off")
+    assert np.array_equal(out, noisy)
 
 
 def test_normals_of_the_result_are_finite(neck):

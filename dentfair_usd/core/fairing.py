@@ -265,7 +265,7 @@ def curvature_fill(
     triangles: np.ndarray,
     tri_weights: np.ndarray,
     normal_iterations: int = 4,
-    metric_passes: int = 2,
+    metric_passes: int = 1,
     smooth_rings: int = 0,
 ) -> np.ndarray:
     """Fill the dent to the surrounding *curvature*: a rest-curvature anisotropic fairing.
@@ -474,21 +474,29 @@ def curvature_roughness(points: np.ndarray, topo: MeshTopology, free: np.ndarray
 
 
 def pick_smoothest(
-    candidates: list[np.ndarray], points: np.ndarray, topo: MeshTopology, free: np.ndarray
+    candidates: list[np.ndarray],
+    points: np.ndarray,
+    topo: MeshTopology,
+    free: np.ndarray,
+    envelope: np.ndarray,
 ) -> np.ndarray:
-    """The candidate fill whose curvature varies least (see :func:`curvature_roughness`).
+    """The candidate fill whose envelope-blended result is most evenly curved.
 
-    The first two candidates are the linear (always stable) fills; a later candidate that
-    moves any vertex further than twice their largest move, or is not finite, is dropped, so
-    a diverging fixed-point fill can never be chosen.
+    Each candidate is judged as the user will see it: ``points`` plus the envelope times its
+    normal correction (see :func:`curvature_roughness`). The first two candidates are the
+    linear (always stable) fills; a later candidate that moves any vertex further than twice
+    their largest move, or is not finite, is dropped, so a diverging fixed-point fill can never
+    be chosen.
     """
     move = [np.abs(c[free] - points[free]).max() if free.any() else 0.0 for c in candidates]
     bound = 2.0 * max(move[:2])
     scores = []
     for c, mv in zip(candidates, move, strict=True):
-        ok = np.all(np.isfinite(c)) and mv <= bound
-        r = curvature_roughness(c, topo, free) if ok else np.inf
-        scores.append(r if np.isfinite(r) else np.inf)
+        ok = bool(np.all(np.isfinite(c))) and mv <= bound
+        if ok:
+            blended = points + envelope[:, None] * normal_part(c - points, c, topo)
+            r = curvature_roughness(blended, topo, free)
+        scores.append(r if ok and np.isfinite(r) else np.inf)
     return candidates[int(np.argmin(scores))]
 
 
@@ -716,7 +724,7 @@ def dentfair_frame(
             candidates = [solve_fairing(stiff, mass, p, free, 2),
                           solve_fairing(k_iso, m_iso, p, free, 2),
                           curvature_fill(k_iso, m_iso, p, free, sub, iso, tris, tri_w)]
-            solved = pick_smoothest(candidates, p, sub, free)
+            solved = pick_smoothest(candidates, p_in, sub, free, e)
         else:
             solved = solve_fairing(stiff, mass, p, free, 1 if options.fill == "chord" else 2)
         fixed = p_in + e[:, None] * normal_part(solved - p_in, solved, sub)

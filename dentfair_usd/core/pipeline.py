@@ -113,11 +113,14 @@ class DentFairer:
         """
         n = self.topology.n_vertices
         p_in = validate_points(points, n)
-        e = validate_envelope(envelope, n) * float(self.options.strength)
-        out = p_in.astype(np.float64)  # always a new float64 array
-        if not np.any(e > 0):
-            return FrameResult(out, 0, 0.0)
         opt = self.options
+        strength = float(opt.strength)
+        e = validate_envelope(envelope, n)
+        out = p_in.astype(np.float64)  # always a new float64 array
+        if not np.any(e > 0) or strength == 0.0:
+            return FrameResult(out, 0, 0.0)
+        if opt.method != "dentfair":
+            e = e * strength  # the baselines: strength scales every step (eq. 2)
         n_seeds = 0
         if opt.method == "laplacian":
             fixed = laplacian_smooth(out, self.topology, e, opt.baseline_iterations)
@@ -129,6 +132,8 @@ class DentFairer:
             fixed, n_seeds = dentfair_frame(
                 out, e, self.topology, opt, self._regions, left_handed=self.left_handed
             )
+            if strength != 1.0:  # the fraction of the converged correction applied
+                fixed = out + strength * (fixed - out)
         # Envelope-0 rows are copied back so they are bit-for-bit the input (float64 of it).
         frozen = e <= 0
         fixed[frozen] = out[frozen]

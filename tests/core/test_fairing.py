@@ -166,3 +166,74 @@ def test_dent_zone_grows_with_the_dent_width():
         return dent_zone(ring, k, adj, np.array([0]), 1, 4.0).sum()
 
     assert zone(2) < zone(4) < zone(8)
+
+
+def _sphere_patch(triangles=False):
+    from dentfair_usd.core.fairing import fem_triangles
+
+    p, c, i = synthetic.sphere(48, 96, triangles=triangles)
+    topo = MeshTopology(len(p), c, i)
+    n = vertex_normals(p, topo)
+    lat, lon = np.arcsin(p[:, 2]), np.arctan2(p[:, 1], p[:, 0])
+    free = (np.abs(lat - 0.3) < 0.4) & (np.abs(lon) < 0.8)
+    d = p - (0.07 * np.exp(-0.5 * ((lat - 0.3) / 0.16) ** 2) * (np.abs(lon) < 0.5))[:, None] * n
+    tris, w = fem_triangles(topo)
+    iso = diffusion_tensors(np.zeros_like(p), np.zeros(len(p)), n, 1.0)
+    return p, d, topo, free, tris, w, iso
+
+
+def test_curvature_fill_is_exact_on_a_clean_sphere_and_fills_a_dent():
+    from dentfair_usd.core.fairing import curvature_fill
+
+    p, d, topo, free, tris, w, iso = _sphere_patch()
+    k, mass = anisotropic_stiffness(p, tris, w, iso)
+    clean = curvature_fill(k, mass, p, free, topo, iso, tris, w)
+    assert np.abs(np.linalg.norm(clean[free], axis=1) - 1).max() < 1e-3
+    kd, md = anisotropic_stiffness(d, tris, w, iso)
+    x = curvature_fill(kd, md, d, free, topo, iso, tris, w)
+    before = np.abs(np.linalg.norm(d[free], axis=1) - 1).max()
+    assert np.abs(np.linalg.norm(x[free], axis=1) - 1).max() < 0.5 * before
+
+
+def test_pick_smoothest_prefers_the_even_fill_and_drops_diverging_ones():
+    from dentfair_usd.core.fairing import pick_smoothest
+
+    p, d, topo, free, tris, w, iso = _sphere_patch()
+    env = np.ones(len(p))
+    flat = d.copy()
+    flat[free] = d[free] * 0.98  # an uneven candidate: a shrunk patch
+    exploded = d.copy()
+    exploded[free] *= 50.0
+    chosen = pick_smoothest([flat, p, exploded], d, topo, free, env)
+    assert chosen is p
+    chosen = pick_smoothest([flat, d, np.full_like(d, np.nan)], d, topo, free, env)
+    assert chosen is not None and np.all(np.isfinite(chosen))
+
+
+def test_noise_level_separates_clean_from_noisy(neck):
+    from dentfair_usd.core.fairing import NOISE_THRESHOLD, noise_level
+
+    n = vertex_normals(neck.dented, neck.topo)
+    assert noise_level(neck.dented, neck.topo, n, len(n)) < 0.1 * NOISE_THRESHOLD
+    rng = np.random.default_rng(0)
+    # sigma = 0.2 % of the neck's bounding-box diagonal (3.5), 0.2 of its shortest edge.
+    noisy = neck.dented + rng.normal(0, 0.007, neck.dented.shape)
+    n = vertex_normals(noisy, neck.topo)
+    assert noise_level(noisy, neck.topo, n, len(n)) > 2 * NOISE_THRESHOLD
+
+
+def test_dent_zone_follows_the_valley_beyond_the_seeds(neck):
+    """Seeds on one side of the neck only: the zone still covers the dent all around."""
+    from dentfair_usd.core.curvature import fast_curvature
+    from dentfair_usd.core.seeds import graph_average
+
+    topo = neck.topo
+    n = vertex_normals(neck.dented, topo)
+    k = graph_average(fast_curvature(neck.dented, topo, n), topo.adjacency, 3)
+    valley = np.isclose(neck.truth[:, 2], 1.0, atol=1e-9)
+    seeds = np.flatnonzero(valley & (neck.truth[:, 0] > 0.5))
+    ring = topo.rings(seeds)
+    zone = dent_zone(ring, k, topo.adjacency, seeds, 1, 3.5)
+    dented = np.linalg.norm(neck.dented - neck.truth, axis=1) > 1e-3 * 0.12
+    assert zone[dented].all()
+    assert zone.sum() < 0.8 * len(zone)

@@ -552,6 +552,7 @@ def dent_zone(
     sign: int,
     width: float,
     anomaly: float = 0.1,
+    noise_floor: bool = False,
 ) -> np.ndarray:
     """The vertices the dent occupies: where its curvature stands out, grown by a margin.
 
@@ -578,6 +579,8 @@ def dent_zone(
         Zone radius in half-widths; 0 takes every reached vertex.
     anomaly : float
         Fraction of the seeds' excess curvature that marks a vertex as part of the dent.
+    noise_floor : bool
+        The surface was denoised: also require three robust deviations of the excess.
 
     Returns
     -------
@@ -604,7 +607,11 @@ def dent_zone(
         half += 1
     sigma = half - 1 + inflection
     peak = float(np.median(excess[seeds]))
-    zone = reached & (np.abs(excess) > anomaly * peak)
+    cut = anomaly * peak
+    if noise_floor:
+        # Residual noise after denoising: the anomaly must also stand out of the spread.
+        cut = max(cut, 3.0 * 1.4826 * float(np.median(np.abs(excess[reached]))))
+    zone = reached & (np.abs(excess) > cut)
     zone[seeds] = True
     # The anomaly reaches about 2.8 sigma from the floor; grow it to width * sigma.
     for _ in range(int(np.ceil(max(width - 2.8, 0.0) * sigma))):
@@ -702,7 +709,7 @@ def dentfair_frame(
     sign = 1 if kind[0] > 0 else -1
     free = np.zeros(m, dtype=bool)
     free[:nr] = dent_zone(ring[:nr], ks, region.region_adjacency, seeds, sign,
-                          options.zone_width)
+                          options.zone_width, noise_floor=denoised)
 
     # Step 6: anisotropic relaxation.
     if options.iterations > 0:

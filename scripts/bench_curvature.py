@@ -40,7 +40,7 @@ from scipy.spatial import Delaunay
 
 from dentfair_usd.core.curvature import principal_curvatures
 from dentfair_usd.core.normals import vertex_normals
-from dentfair_usd.core.synthetic import torus
+from dentfair_usd.core.synthetic import height_field_curvature, torus
 from dentfair_usd.core.topology import MeshTopology
 
 R_MAJOR, R_MINOR = 1.0, 0.3
@@ -101,20 +101,7 @@ def add_noise(pts: np.ndarray, rel: float = 0.002, seed: int = 2) -> np.ndarray:
     return pts + np.random.default_rng(seed).normal(0.0, rel * diag, pts.shape)
 
 
-def graph_truth(fx, fy, fxx, fxy, fyy) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """k1 >= k2 (positive toward the +z normal) and the unit 3-D k1 direction of z = f(x, y)."""
-    e, f, g = 1 + fx * fx, fx * fy, 1 + fy * fy
-    w = np.sqrt(1 + fx * fx + fy * fy)
-    l_, m_, n_ = fxx / w, fxy / w, fyy / w
-    det = e * g - f * f
-    h = (e * n_ + g * l_ - 2 * f * m_) / (2 * det)
-    disc = np.sqrt(np.maximum(h * h - (l_ * n_ - m_ * m_) / det, 0.0))
-    k1, k2 = h + disc, h - disc
-    va = np.stack([m_ - k1 * f, -(l_ - k1 * e)], 1)
-    vb = np.stack([n_ - k1 * g, -(m_ - k1 * f)], 1)
-    v = np.where(((va**2).sum(1) >= (vb**2).sum(1))[:, None], va, vb)
-    t = np.stack([v[:, 0], v[:, 1], fx * v[:, 0] + fy * v[:, 1]], 1)
-    return k1, k2, t / np.linalg.norm(t, axis=1, keepdims=True)
+graph_truth = height_field_curvature
 
 
 # Dents as the pipeline meets them: an elongated Gaussian trough on a 61 x 61 sheet of

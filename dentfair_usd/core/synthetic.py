@@ -17,6 +17,7 @@ __all__ = [
     "torus",
     "irregular_sheet",
     "triangulate",
+    "height_field_curvature",
 ]
 
 Mesh = tuple[np.ndarray, np.ndarray, np.ndarray]
@@ -134,3 +135,35 @@ def irregular_sheet(
     tri[cw] = tri[cw][:, [0, 2, 1]]
     pts = np.concatenate([xy, np.zeros((len(xy), 1))], axis=1)
     return pts, np.full(len(tri), 3, dtype=np.int64), tri.ravel()
+
+
+def height_field_curvature(
+    fx: np.ndarray, fy: np.ndarray, fxx: np.ndarray, fxy: np.ndarray, fyy: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact principal curvatures of a height field ``z = f(x, y)`` from its derivatives.
+
+    Parameters
+    ----------
+    fx, fy, fxx, fxy, fyy : (M,) float
+        First and second partial derivatives at the sample points.
+
+    Returns
+    -------
+    k1, k2 : (M,) float64
+        ``k1 >= k2``, positive where the surface bends toward its +z normal (the package's
+        sign convention, see ``curvature``).
+    d1 : (M, 3) float64
+        Unit 3-D direction of ``k1``.
+    """
+    e, f, g = 1 + fx * fx, fx * fy, 1 + fy * fy
+    w = np.sqrt(1 + fx * fx + fy * fy)
+    l_, m_, n_ = fxx / w, fxy / w, fyy / w
+    det = e * g - f * f
+    h = (e * n_ + g * l_ - 2 * f * m_) / (2 * det)
+    disc = np.sqrt(np.maximum(h * h - (l_ * n_ - m_ * m_) / det, 0.0))
+    k1, k2 = h + disc, h - disc
+    va = np.stack([m_ - k1 * f, -(l_ - k1 * e)], 1)
+    vb = np.stack([n_ - k1 * g, -(m_ - k1 * f)], 1)
+    v = np.where(((va**2).sum(1) >= (vb**2).sum(1))[:, None], va, vb)
+    t = np.stack([v[:, 0], v[:, 1], fx * v[:, 0] + fy * v[:, 1]], 1)
+    return k1, k2, t / np.linalg.norm(t, axis=1, keepdims=True)

@@ -39,20 +39,7 @@ def _angle(a, b):
     return np.degrees(np.arccos(np.clip(cos, 0.0, 1.0)))
 
 
-def _graph_truth(fx, fy, fxx, fxy, fyy):
-    """k1 >= k2 (positive toward +z) and the unit k1 direction of a height field z = f(x, y)."""
-    e, f, g = 1 + fx * fx, fx * fy, 1 + fy * fy
-    w = np.sqrt(1 + fx * fx + fy * fy)
-    l_, m_, n_ = fxx / w, fxy / w, fyy / w
-    det = e * g - f * f
-    h = (e * n_ + g * l_ - 2 * f * m_) / (2 * det)
-    disc = np.sqrt(np.maximum(h * h - (l_ * n_ - m_ * m_) / det, 0.0))
-    k1, k2 = h + disc, h - disc
-    va = np.stack([m_ - k1 * f, -(l_ - k1 * e)], 1)
-    vb = np.stack([n_ - k1 * g, -(m_ - k1 * f)], 1)
-    v = np.where(((va**2).sum(1) >= (vb**2).sum(1))[:, None], va, vb)
-    t = np.stack([v[:, 0], v[:, 1], fx * v[:, 0] + fy * v[:, 1]], 1)
-    return k1, k2, t / np.linalg.norm(t, axis=1, keepdims=True)
+_graph_truth = synthetic.height_field_curvature
 
 
 def _jittered_torus(n_major=90, n_minor=48, major=1.0, minor=0.3, seed=0):

@@ -101,7 +101,6 @@ def add_noise(pts: np.ndarray, rel: float = 0.002, seed: int = 2) -> np.ndarray:
     return pts + np.random.default_rng(seed).normal(0.0, rel * diag, pts.shape)
 
 
-graph_truth = height_field_curvature
 
 
 # Dents as the pipeline meets them: an elongated Gaussian trough on a 61 x 61 sheet of
@@ -132,7 +131,7 @@ def dent_case(mesh: str, depth: float, width: float, length: float, ang: float, 
     fxy = ca * sa * zrr + (ca * ca - sa * sa) * zrs - ca * sa * zss
     p = p.copy()
     p[:, 2] = -a * g
-    return p, c, i, graph_truth(fx, fy, fxx, fxy, fyy)
+    return p, c, i, height_field_curvature(fx, fy, fxx, fxy, fyy)
 
 
 def evaluate(k1, k2, d1, d2, truth) -> tuple[float, float, float]:

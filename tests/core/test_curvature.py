@@ -39,7 +39,6 @@ def _angle(a, b):
     return np.degrees(np.arccos(np.clip(cos, 0.0, 1.0)))
 
 
-_graph_truth = synthetic.height_field_curvature
 
 
 def _jittered_torus(n_major=90, n_minor=48, major=1.0, minor=0.3, seed=0):
@@ -173,7 +172,7 @@ def test_saddle_on_sheet(triangles):
     p, topo, n = _prep((p, c, i))
     k1, k2, d1, _ = principal_curvatures(p, topo, n)
     x, y = p[:, 0], p[:, 1]
-    tk1, tk2, td1 = _graph_truth(x, -y, np.ones_like(x), np.zeros_like(x), -np.ones_like(x))
+    tk1, tk2, td1 = synthetic.height_field_curvature(x, -y, np.ones_like(x), np.zeros_like(x), -np.ones_like(x))
     centre = int(np.argmin(x**2 + y**2))
     assert k1[centre] == pytest.approx(1.0, abs=0.01)
     assert k2[centre] == pytest.approx(-1.0, abs=0.01)

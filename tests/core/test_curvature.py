@@ -172,7 +172,8 @@ def test_saddle_on_sheet(triangles):
     p, topo, n = _prep((p, c, i))
     k1, k2, d1, _ = principal_curvatures(p, topo, n)
     x, y = p[:, 0], p[:, 1]
-    tk1, tk2, td1 = synthetic.height_field_curvature(x, -y, np.ones_like(x), np.zeros_like(x), -np.ones_like(x))
+    ones, zeros = np.ones_like(x), np.zeros_like(x)
+    tk1, tk2, td1 = synthetic.height_field_curvature(x, -y, ones, zeros, -ones)
     centre = int(np.argmin(x**2 + y**2))
     assert k1[centre] == pytest.approx(1.0, abs=0.01)
     assert k2[centre] == pytest.approx(-1.0, abs=0.01)

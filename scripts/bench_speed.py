@@ -1,0 +1,655 @@
+#!/usr/bin/env python
+"""Speed and memory benchmark (issue 5): the product against its I/O floor and the stock peer.
+
+Everything runs in one go on one machine, on stages generated into a temporary folder:
+
+- ``base``: an open cylinder, 400 around x 250 along (100k vertices, quads), radius 1, length 8,
+  with a painted band of 25 rings (10k vertices: envelope 1 over the middle 17 rings, a
+  smoothstep falloff over 4 rings each side, 0 elsewhere) and a circumferential groove of
+  Gaussian cross-section (sigma 2.5 edge lengths along, depth 0.05, 20% deeper on one side) that
+  migrates by +-1 ring with a 48-frame period while the cylinder sways a little;
+  ``DentFairAPI`` applied (no settings authored: the defaults apply) and
+  ``primvars:dentfair:envelope``, every frame a ``points`` time sample, one ``.usdc`` file.
+- ``region x2``: the same with a 50-ring band (20k painted).
+- ``mesh x2``: 400 x 500, length 16 (200k vertices, same edge lengths), the same 10k band.
+
+Measurements, each in a fresh subprocess (so peak RSS is that run's alone; it is read with
+``resource.getrusage(RUSAGE_CHILDREN)`` in a small wrapper process around it):
+
+- ``I/O floor``: read every frame's points and envelope with the product's ``FrameReader`` and
+  write them unchanged with its ``OverrideWriter`` (the same Vt/Sdf idiom and streaming flushes).
+- ``peer``: trimesh ``filter_laplacian`` (20 iterations, ``lamb=0.5``, no volume constraint --
+  the cylinder is open) with the operator prebuilt once by ``laplacian_calculation`` on the
+  fan-triangulated mesh, over the whole mesh, then blended by the envelope (so outside vertices
+  stay put, like the product); the same reader and writer.
+- ``dentfair loop``: the product's per-frame path -- ``FrameReader`` + one ``DentFairer`` built
+  once + ``OverrideWriter`` -- with the default options, timed per frame and per phase
+  (read / compute / write). This is the per-frame compute time the runner does not report.
+- ``dentfair CLI``: the real command line, ``python -m dentfair_usd fix ... --workers N``, on
+  1 worker and on all cores; the run time it prints (``Processed N frame(s) in X s``: stage open,
+  set-up, frames, commit; not Python start-up) and the wall time, both per frame.
+- ``memory``: the CLI with ``--memory-method`` on ``--memory-workers`` (default 1) for
+  ``--memory-base-frames`` (48) and for ``--memory-frames`` (480) frames of the same stage; peak
+  RSS of each. ``--memory-method auto`` (the default) uses dentfair when the two runs fit
+  ``--memory-budget`` seconds at the 1-worker speed just measured, else ``laplacian`` (the
+  streaming reader and writer are what the frame count stresses); the table says which ran.
+  (Keep the short run at 48 frames or more: the writer flushes every 64 MB, about 56 frames of
+  100k points, so a shorter run never reaches the pending-sample peak a long one does.)
+
+Per-frame figures are medians over frames; the cheap ones (I/O floor, peer) are repeated
+``--repeats`` times and the median of the medians is shown. Ratios printed, with the targets:
+dentfair 1-worker / peer per frame (<= 1.0); all-cores / 1-worker throughput (>= 1.7); region x2
+/ base per frame (<= 2.2); mesh x2 / base per frame at most the I/O floor's growth plus 20% of
+the base (``t2 <= t1 + (io2 - io1) + 0.2 t1``); peak RSS at ``--memory-frames`` / at
+``--frames`` (<= 1.2); and whether the 1-worker and all-core override layers hold bit-identical
+point samples.
+
+Usage::
+
+    python scripts/bench_speed.py                    # 48 frames per timing run, 48/480 memory
+    python scripts/bench_speed.py --quick --markdown # 8 frames per timing run, 48/480 memory
+    python scripts/bench_speed.py --frames 24 --memory-method dentfair --json speed.json
+    python scripts/bench_speed.py --tiny             # toy size, seconds (smoke test)
+
+Exit status: 0 when every run succeeded (targets missed are reported, not an error), 1 if a
+run failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import math
+import os
+import platform
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:  # run from a checkout without installing
+    sys.path.insert(0, str(REPO))
+
+START = 1001.0
+PERIOD = 48.0  # frames: the dent's migration and the sway repeat, whatever the shot length
+MESH_PATH = "/World/Char/Body"
+METHODS = ("dentfair", "laplacian", "taubin")
+PEER_ITERATIONS = 20
+PEER_LAMBDA = 0.5
+
+
+# --- the test stages --------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Size:
+    """One generated cylinder: ``n_around x n_along`` vertices, a band of ``painted`` rings."""
+
+    name: str
+    n_around: int
+    n_along: int
+    length: float
+    painted: int
+    ramp: int = 4
+    radius: float = 1.0
+
+    @property
+    def n_points(self) -> int:
+        return self.n_around * self.n_along
+
+    @property
+    def n_painted(self) -> int:
+        return self.n_around * self.painted
+
+    @property
+    def edge_along(self) -> float:
+        return self.length / (self.n_along - 1)
+
+    @property
+    def centre_ring(self) -> float:
+        """Ring index (fractional for an even band) at the band's middle."""
+        return (self.n_along - self.painted) // 2 + (self.painted - 1) / 2
+
+
+def sizes(tiny: bool) -> dict[str, Size]:
+    """``base``, ``region2`` (twice the painted band) and ``mesh2`` (twice the rings)."""
+    if tiny:
+        base = Size("base", 40, 40, 8 * 39 / 249, 9, ramp=2)
+        return {"base": base,
+                "region2": Size("region2", 40, 40, base.length, 18, ramp=2),
+                "mesh2": Size("mesh2", 40, 80, base.length * 79 / 39, 9, ramp=2)}
+    base = Size("base", 400, 250, 8.0, 25)
+    return {"base": base,
+            "region2": Size("region2", 400, 250, 8.0, 50),
+            "mesh2": Size("mesh2", 400, 500, 8.0 * 499 / 249, 25)}
+
+
+def smoothstep(x: np.ndarray) -> np.ndarray:
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+def envelope(size: Size) -> np.ndarray:
+    """(N,) float32: 1 over the band's middle, a smoothstep over ``ramp`` rings, 0 outside; exactly
+    ``size.n_painted`` vertices are > 0."""
+    j = np.tile(np.arange(size.n_along, dtype=np.float64), size.n_around)
+    d = np.abs(j - size.centre_ring)
+    return smoothstep((size.painted / 2 - d) / (size.ramp + 0.5)).astype(np.float32)
+
+
+def frame_points(size: Size, frame: int) -> np.ndarray:
+    """(N, 3) float64 points of frame index ``frame``: a swaying cylinder with a groove."""
+    from dentfair_usd.core import synthetic
+
+    pts, _, _ = synthetic.cylinder(size.n_around, size.n_along, size.radius, size.length)
+    th = np.repeat(np.linspace(0.0, 2 * np.pi, size.n_around, endpoint=False), size.n_along)
+    phase = 2 * np.pi * frame / PERIOD
+    z0 = (size.centre_ring + np.sin(phase)) * size.edge_along  # migrates +-1 ring
+    sigma = 2.5 * size.edge_along
+    depth = 0.05 * size.radius * (1.0 + 0.2 * np.cos(th))
+    groove = depth * np.exp(-0.5 * ((pts[:, 2] - z0) / sigma) ** 2)
+    radial = np.stack([np.cos(th), np.sin(th), np.zeros_like(th)], axis=1)
+    out = pts - groove[:, None] * radial
+    out[:, 0] += 0.03 * np.sin(phase) * (pts[:, 2] / size.length) ** 2
+    return out
+
+
+def write_stage(path: Path, size: Size, n_frames: int) -> None:
+    """One ``.usdc`` stage: the mesh with topology, ``DentFairAPI``, envelope, points samples."""
+    from pxr import Sdf, Usd, UsdGeom, Vt
+
+    import dentfair_usd.usd  # noqa: F401  (registers DentFairAPI)
+    from dentfair_usd.core import synthetic
+    from dentfair_usd.usd.schema import ENVELOPE_PRIMVAR, apply_api
+
+    _, counts, indices = synthetic.cylinder(size.n_around, size.n_along, size.radius, size.length)
+    stage = Usd.Stage.CreateNew(str(path))
+    stage.SetStartTimeCode(START)
+    stage.SetEndTimeCode(START + n_frames - 1)
+    stage.SetTimeCodesPerSecond(24)
+    stage.SetFramesPerSecond(24)
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
+    world = UsdGeom.Xform.Define(stage, "/World")
+    stage.SetDefaultPrim(world.GetPrim())
+    UsdGeom.Xform.Define(stage, "/World/Char")
+    mesh = UsdGeom.Mesh.Define(stage, MESH_PATH)
+    mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(counts.astype(np.int32)))
+    mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(indices.astype(np.int32)))
+    mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    apply_api(mesh.GetPrim())
+    pv = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar(ENVELOPE_PRIMVAR, Sdf.ValueTypeNames.FloatArray,
+                                                 UsdGeom.Tokens.vertex)
+    pv.Set(Vt.FloatArray.FromNumpy(envelope(size)))
+    points_attr = mesh.CreatePointsAttr()
+    extent_attr = mesh.CreateExtentAttr()
+    layer = stage.GetRootLayer()
+    layer.Save()
+    for f in range(n_frames):
+        p = frame_points(size, f).astype(np.float32)
+        points_attr.Set(Vt.Vec3fArray.FromNumpy(p), START + f)
+        extent_attr.Set(Vt.Vec3fArray([tuple(map(float, p.min(0))), tuple(map(float, p.max(0)))]),
+                        START + f)
+        if f % 50 == 49:  # crate saves incrementally: keep the generator's memory bounded
+            layer.Save()
+    layer.Save()
+
+
+def frame_range(n: int) -> str:
+    return f"{int(START)}-{int(START) + n - 1}"
+
+
+# --- child: the per-frame loop (I/O floor, peer, product) ------------------------------------
+
+def child_loop(kind: str, input_path: str, output: str, frames: str, method: str) -> dict:
+    """Run one loop over ``frames`` and return its timings (seconds).
+
+    ``kind``: ``io`` (points written back unchanged), ``peer`` (trimesh) or ``product``
+    (``DentFairer`` with ``method``).
+    """
+    t_start = time.perf_counter()
+    import dentfair_usd.usd  # noqa: F401  (schema; pread for crate files, as the CLI does)
+    from dentfair_usd.frames import parse_frames
+    from dentfair_usd.usd.reading import FrameReader, plan_meshes
+    from dentfair_usd.usd.writing import OverrideWriter
+
+    t0 = time.perf_counter()
+    reader = FrameReader(input_path)
+    overrides = {"method": method} if kind == "product" else {}
+    (plan,) = plan_meshes(reader.stage, (MESH_PATH,), parse_frames(frames), overrides)
+    counts, indices = reader.topology(plan)
+    if kind == "product":
+        from dentfair_usd.core import DentFairer
+
+        fairer = DentFairer(counts, indices, plan.n_points, plan.options,
+                            left_handed=plan.left_handed)
+
+        def compute(pts: np.ndarray, env: np.ndarray) -> np.ndarray:
+            return fairer.fix(pts, env).points
+    elif kind == "peer":
+        import trimesh
+        from trimesh.smoothing import filter_laplacian, laplacian_calculation
+
+        from dentfair_usd.core import synthetic
+
+        pts0, _ = reader.read(plan, plan.times[0])
+        _, _, tris = synthetic.triangulate(pts0, counts, indices)
+        tmesh = trimesh.Trimesh(vertices=np.asarray(pts0, dtype=np.float64),
+                                faces=tris.reshape(-1, 3), process=False)
+        operator = laplacian_calculation(tmesh)
+
+        def compute(pts: np.ndarray, env: np.ndarray) -> np.ndarray:
+            tmesh.vertices = np.asarray(pts, dtype=np.float64)
+            filter_laplacian(tmesh, lamb=PEER_LAMBDA, iterations=PEER_ITERATIONS,
+                             volume_constraint=False, laplacian_operator=operator)
+            smooth = np.asarray(tmesh.vertices)
+            return pts + env[:, None] * (smooth - pts)  # the envelope, as the product uses it
+    else:
+        def compute(pts: np.ndarray, env: np.ndarray) -> np.ndarray:
+            return pts
+    t_setup = time.perf_counter() - t0
+    rows = []
+    with OverrideWriter(output, reader.stage.GetRootLayer(), [plan.path]) as writer:
+        for t in plan.times:
+            a = time.perf_counter()
+            pts, env = reader.read(plan, t)
+            b = time.perf_counter()
+            fixed = np.asarray(compute(pts, env), dtype=np.float32)
+            c = time.perf_counter()
+            writer.set_points(plan.path, t, fixed)
+            d = time.perf_counter()
+            rows.append((b - a, c - b, d - c))
+        a = time.perf_counter()
+        writer.commit()
+        t_commit = time.perf_counter() - a
+    per = np.array(rows)
+    return {"kind": kind, "frames": len(rows), "setup": t_setup, "commit": t_commit,
+            "read": per[:, 0].tolist(), "compute": per[:, 1].tolist(),
+            "write": per[:, 2].tolist(), "total": per.sum(axis=1).tolist(),
+            "run": time.perf_counter() - t0, "imports": t0 - t_start}
+
+
+# --- parent: measuring subprocesses -----------------------------------------------------------
+
+MARK = "@@bench_speed@@"
+# A fresh wrapper per measurement: RUSAGE_CHILDREN then holds the peak RSS of that run alone
+# (its largest process: the CLI, or a worker if larger; Linux ru_maxrss is in KiB).
+_WRAPPER = (
+    "import json,resource,subprocess,sys,time\n"
+    "t=time.perf_counter()\n"
+    "p=subprocess.run(sys.argv[1:],capture_output=True,text=True)\n"
+    "w=time.perf_counter()-t\n"
+    "r=resource.getrusage(resource.RUSAGE_CHILDREN)\n"
+    "sys.stdout.write(p.stdout)\n"
+    "sys.stderr.write(p.stderr)\n"
+    f"print({MARK!r}+json.dumps(dict(rc=p.returncode,wall=w,maxrss_kb=r.ru_maxrss)))\n"
+)
+
+
+class RunFailed(RuntimeError):
+    pass
+
+
+def measure(cmd: list[str], env: dict[str, str]) -> dict[str, Any]:
+    """Run ``cmd`` in a fresh wrapper; returns ``rc``, ``wall`` (s), ``rss_mb`` and ``stdout``."""
+    p = subprocess.run([sys.executable, "-c", _WRAPPER, *cmd], capture_output=True, text=True,
+                       env=env)
+    lines = p.stdout.splitlines()
+    info = next((json.loads(ln[len(MARK):]) for ln in reversed(lines) if ln.startswith(MARK)),
+                None)
+    if p.returncode != 0 or info is None or info["rc"] != 0:
+        raise RunFailed(f"{' '.join(cmd)}\nexit {info and info['rc']}\n{p.stdout[-2000:]}"
+                        f"\n{p.stderr[-4000:]}")
+    out = "\n".join(ln for ln in lines if not ln.startswith(MARK))
+    return {"wall": info["wall"], "rss_mb": info["maxrss_kb"] / 1024.0, "stdout": out}
+
+
+def child_env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(REPO)] + [p for p in
+                                                       [env.get("PYTHONPATH")] if p])
+    env["TF_ENV_SETTING_ALERTS_ENABLED"] = "0"
+    return env
+
+
+def run_loop(kind: str, stage: Path, out: Path, frames: str, method: str,
+             env: dict[str, str]) -> dict[str, Any]:
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--child", kind, "--child-input",
+           str(stage), "--child-output", str(out), "--child-frames", frames,
+           "--child-method", method]
+    m = measure(cmd, env)
+    res = json.loads(m["stdout"].strip().splitlines()[-1])
+    res.update(wall=m["wall"], rss_mb=m["rss_mb"])
+    return res
+
+
+_SUMMARY = re.compile(r"Processed (\d+) frame\(s\) in ([0-9.]+) s")
+
+
+def run_cli(stage: Path, out: Path, frames: str, workers: int, method: str | None,
+            env: dict[str, str]) -> dict[str, Any]:
+    cmd = [sys.executable, "-m", "dentfair_usd", "fix", str(stage), "-o", str(out),
+           "--workers", str(workers), "--frames", frames]
+    if method:
+        cmd += ["--method", method]
+    m = measure(cmd, env)
+    hit = _SUMMARY.search(m["stdout"])
+    if not hit:
+        raise RunFailed(f"no summary line in the output of {' '.join(cmd)}:\n{m['stdout']}")
+    return {"frames": int(hit.group(1)), "run": float(hit.group(2)), "wall": m["wall"],
+            "rss_mb": m["rss_mb"], "workers": workers, "method": method or "dentfair"}
+
+
+def same_samples(a: Path, b: Path) -> bool:
+    """Do the two override layers hold the same points samples, bit for bit?"""
+    from pxr import Sdf
+
+    la, lb = Sdf.Layer.OpenAsAnonymous(str(a)), Sdf.Layer.OpenAsAnonymous(str(b))
+    path = Sdf.Path(MESH_PATH).AppendProperty("points")
+    ta, tb = list(la.ListTimeSamplesForPath(path)), list(lb.ListTimeSamplesForPath(path))
+    if not ta or ta != tb:
+        return False
+    return all(np.asarray(la.QueryTimeSample(path, t)).tobytes()
+               == np.asarray(lb.QueryTimeSample(path, t)).tobytes() for t in ta)
+
+
+# --- reporting --------------------------------------------------------------------------------
+
+def median_ms(values: list[float]) -> float:
+    return 1e3 * float(np.median(values)) if values else math.nan
+
+
+def machine() -> dict[str, Any]:
+    try:
+        nproc = subprocess.run(["nproc"], capture_output=True, text=True).stdout.strip()
+    except OSError:
+        nproc = "?"
+    cpu = platform.processor() or "?"
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next((ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")),
+                       cpu)
+    except OSError:
+        pass
+    try:
+        affinity = len(os.sched_getaffinity(0))
+    except AttributeError:
+        affinity = os.cpu_count()
+    load = os.getloadavg() if hasattr(os, "getloadavg") else (math.nan,) * 3
+    versions = {}
+    for mod in ("numpy", "scipy", "trimesh"):
+        try:
+            versions[mod] = __import__(mod).__version__
+        except ImportError:
+            versions[mod] = "missing"
+    from pxr import Usd
+
+    versions["usd"] = ".".join(map(str, Usd.GetVersion()))
+    return {"date": datetime.datetime.now().astimezone().isoformat(timespec="seconds"),
+            "platform": platform.platform(), "python": platform.python_version(), "cpu": cpu,
+            "cpu_count": os.cpu_count(), "affinity": affinity, "nproc": nproc,
+            "loadavg": [round(x, 2) for x in load], "versions": versions}
+
+
+def table(header: list[str], rows: list[list[str]], markdown: bool) -> str:
+    if markdown:
+        lines = ["| " + " | ".join(header) + " |",
+                 "|" + "|".join("---" if i == 0 else "---:" for i in range(len(header))) + "|"]
+        lines += ["| " + " | ".join(r) + " |" for r in rows]
+        return "\n".join(lines)
+    w = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(header)]
+    fmt = lambda r: "  ".join(c.ljust(w[i]) if i == 0 else c.rjust(w[i])  # noqa: E731
+                              for i, c in enumerate(r))
+    return "\n".join([fmt(header), fmt(["-" * x for x in w])] + [fmt(r) for r in rows])
+
+
+def f1(x: float) -> str:
+    return "–" if x is None or not math.isfinite(x) else (f"{x:.1f}" if x < 1000 else f"{x:.0f}")
+
+
+def count(n: int) -> str:
+    return f"{n / 1000:.0f}k" if n >= 10000 else str(n)
+
+
+def f2(x: float) -> str:
+    return "–" if x is None or not math.isfinite(x) else f"{x:.2f}"
+
+
+# --- main -------------------------------------------------------------------------------------
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--frames", type=int, default=None,
+                    help="frames per timing run (default 48; --quick 8; --tiny 4)")
+    ap.add_argument("--memory-base-frames", type=int, default=None,
+                    help="frames of the short memory run (default 48; --tiny 4)")
+    ap.add_argument("--memory-frames", type=int, default=None,
+                    help="frames of the long memory run (default 480; --tiny 20)")
+    ap.add_argument("--memory-method", choices=("auto", *METHODS), default="auto",
+                    help="--method of the memory runs; auto (default): dentfair if the two runs "
+                         "fit --memory-budget at the measured 1-worker speed, else laplacian")
+    ap.add_argument("--memory-budget", type=float, default=600.0,
+                    help="seconds the memory runs may take under --memory-method auto "
+                         "(default 600)")
+    ap.add_argument("--memory-workers", type=int, default=1,
+                    help="--workers of the memory runs (default 1: in process)")
+    ap.add_argument("--workers", type=int, default=None,
+                    help="the 'all cores' worker count (default: CPUs available)")
+    ap.add_argument("--repeats", type=int, default=None,
+                    help="repeats of the cheap loops (I/O floor, peer); default 3, --quick 1")
+    ap.add_argument("--dentfair-repeats", type=int, default=1,
+                    help="repeats of the dentfair loops (default 1)")
+    ap.add_argument("--quick", action="store_true", help="fewer frames and repeats")
+    ap.add_argument("--tiny", action="store_true", help="toy mesh sizes (a smoke test)")
+    ap.add_argument("--markdown", action="store_true", help="print README-ready tables")
+    ap.add_argument("--json", type=Path, help="also write every figure to this file")
+    ap.add_argument("--keep", type=Path, help="generate into this folder and keep it")
+    for name in ("child", "child-input", "child-output", "child-frames", "child-method"):
+        ap.add_argument("--" + name, help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.frames is None:
+        args.frames = 4 if args.tiny else 8 if args.quick else 48
+    if args.memory_base_frames is None:
+        args.memory_base_frames = 4 if args.tiny else 48
+    if args.memory_frames is None:
+        args.memory_frames = 20 if args.tiny else 480
+    if args.repeats is None:
+        args.repeats = 1 if args.tiny else 3
+    counts = (args.frames, args.memory_base_frames, args.memory_frames, args.repeats,
+              args.dentfair_repeats, args.memory_workers)
+    if min(counts) < 1:
+        ap.error("frame counts, repeats and worker counts must be >= 1")
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    if args.child:
+        print(json.dumps(child_loop(args.child, args.child_input, args.child_output,
+                                    args.child_frames, args.child_method)))
+        return 0
+    t_begin = time.perf_counter()
+    from dentfair_usd.runner import default_workers
+
+    info = machine()
+    workers_all = args.workers or default_workers()
+    sz = sizes(args.tiny)
+    env = child_env()
+    tmp = args.keep or Path(tempfile.mkdtemp(prefix="bench_speed_"))
+    tmp.mkdir(parents=True, exist_ok=True)
+    log = lambda msg: print(f"[{time.perf_counter() - t_begin:7.1f} s] {msg}",  # noqa: E731
+                            file=sys.stderr, flush=True)
+    n_base = max(args.frames, args.memory_base_frames, args.memory_frames)
+    results: dict[str, Any] = {"machine": info, "args": {k: (str(v) if isinstance(v, Path) else v)
+                                                         for k, v in vars(args).items()
+                                                         if not k.startswith("child")}}
+    try:
+        stages = {}
+        for key, size in sz.items():
+            n = n_base if key == "base" else args.frames
+            stages[key] = tmp / f"{key}.usdc"
+            log(f"writing {stages[key].name}: {size.n_points} points, {size.n_painted} painted, "
+                f"{n} frames")
+            write_stage(stages[key], size, n)
+        fr = frame_range(args.frames)
+        loops: dict[str, list[dict]] = {}
+
+        def loop(label: str, kind: str, key: str, method: str, repeats: int) -> None:
+            for r in range(repeats):
+                log(f"{label} ({r + 1}/{repeats})")
+                res = run_loop(kind, stages[key], tmp / f"out_{kind}_{key}.usdc", fr, method, env)
+                loops.setdefault(label, []).append(res | {"size": key, "method": method})
+
+        loop("I/O floor", "io", "base", "dentfair", args.repeats)
+        loop("I/O floor, mesh x2", "io", "mesh2", "dentfair", args.repeats)
+        loop("peer: trimesh filter_laplacian x20", "peer", "base", "dentfair", args.repeats)
+        loop("dentfair loop", "product", "base", "dentfair", args.dentfair_repeats)
+        loop("dentfair loop, region x2", "product", "region2", "dentfair", args.dentfair_repeats)
+        loop("dentfair loop, mesh x2", "product", "mesh2", "dentfair", args.dentfair_repeats)
+
+        clis: dict[str, dict] = {}
+        log("dentfair CLI, 1 worker")
+        clis["1"] = run_cli(stages["base"], tmp / "cli_1.usdc", fr, 1, None, env)
+        log(f"dentfair CLI, {workers_all} workers")
+        clis["all"] = run_cli(stages["base"], tmp / "cli_all.usdc", fr, workers_all, None, env)
+        identical = same_samples(tmp / "cli_1.usdc", tmp / "cli_all.usdc")
+        loop_matches = same_samples(tmp / "cli_1.usdc", tmp / "out_product_base.usdc")
+
+        mem_method, mem_why = args.memory_method, "chosen with --memory-method"
+        reuse = args.memory_base_frames == args.frames and args.memory_workers == 1
+        if mem_method == "auto":
+            n_mem = args.memory_frames + (0 if reuse else args.memory_base_frames)
+            estimate = n_mem * clis["1"]["run"] / clis["1"]["frames"] / args.memory_workers
+            mem_method = "dentfair" if estimate <= args.memory_budget else "laplacian"
+            mem_why = (f"auto: dentfair would take about {estimate:.0f} s at the measured "
+                       f"1-worker speed, budget {args.memory_budget:.0f} s")
+        if mem_method == "dentfair" and reuse:
+            mem_short = clis["1"]  # the same run: dentfair defaults, 1 worker, same frames
+        else:
+            log(f"memory: {mem_method}, {args.memory_base_frames} frames")
+            mem_short = run_cli(stages["base"], tmp / "mem_short.usdc",
+                                frame_range(args.memory_base_frames), args.memory_workers,
+                                mem_method, env)
+        log(f"memory: {mem_method}, {args.memory_frames} frames")
+        mem_long = run_cli(stages["base"], tmp / "mem_long.usdc", frame_range(args.memory_frames),
+                           args.memory_workers, mem_method, env)
+    except RunFailed as exc:
+        print(f"bench_speed: a run failed:\n{exc}", file=sys.stderr)
+        return 1
+    finally:
+        if not args.keep:
+            shutil.rmtree(tmp, ignore_errors=True)
+
+    # --- figures ---
+    def loop_fig(label: str) -> dict[str, float]:
+        runs = loops[label]
+        return {k: float(np.median([median_ms(r[k]) for r in runs]))
+                for k in ("total", "read", "compute", "write")} | {
+            "run": float(np.median([1e3 * r["run"] / r["frames"] for r in runs])),
+            "wall": float(np.median([1e3 * r["wall"] / r["frames"] for r in runs])),
+            "setup": float(np.median([r["setup"] for r in runs])),
+            "rss": float(max(r["rss_mb"] for r in runs)), "n": len(runs)}
+
+    figs = {label: loop_fig(label) for label in loops}
+    results["loops"] = loops
+    results["cli"] = clis | {"mem_short": mem_short, "mem_long": mem_long}
+
+    rows = []
+    for label, fig in figs.items():
+        s = sz[loops[label][0]["size"]]
+        rows.append([label, count(s.n_points), count(s.n_painted),
+                     str(args.frames), "1", f1(fig["total"]), f1(fig["read"]),
+                     f1(fig["compute"]), f1(fig["write"]), f"{fig['setup']:.2f}",
+                     f1(fig["run"]), f1(fig["wall"]), f"{fig['rss']:.0f}", str(fig["n"])])
+    b = sz["base"]
+    cli_rows = [("dentfair CLI, 1 worker", clis["1"]),
+                (f"dentfair CLI, {workers_all} workers", clis["all"])]
+    if mem_short is not clis["1"]:
+        cli_rows.append((f"memory: CLI {mem_method}", mem_short))
+    cli_rows.append((f"memory: CLI {mem_method}", mem_long))
+    for label, c in cli_rows:
+        rows.append([label, count(b.n_points), count(b.n_painted), str(c["frames"]),
+                     str(c["workers"]), "–", "–", "–", "–", "–",
+                     f1(1e3 * c["run"] / c["frames"]), f1(1e3 * c["wall"] / c["frames"]),
+                     f"{c['rss_mb']:.0f}", "1"])
+    header = ["measurement", "mesh", "painted", "frames", "workers", "ms/frame", "read",
+              "compute", "write", "setup s", "run ms/frame", "wall ms/frame", "peak RSS MB",
+              "runs"]
+
+    base, peer = figs["dentfair loop"], figs["peer: trimesh filter_laplacian x20"]
+    io1, io2 = figs["I/O floor"], figs["I/O floor, mesh x2"]
+    reg2, mesh2 = figs["dentfair loop, region x2"], figs["dentfair loop, mesh x2"]
+    r_peer = base["total"] / peer["total"]
+    r_peer_run = (1e3 * clis["1"]["run"] / clis["1"]["frames"]) / peer["run"]
+    r_thr = clis["1"]["run"] / clis["all"]["run"] if clis["all"]["run"] > 0 else math.nan
+    r_thr_wall = clis["1"]["wall"] / clis["all"]["wall"]
+    r_reg = reg2["total"] / base["total"]
+    r_mesh = mesh2["total"] / base["total"]
+    r_io = io2["total"] / io1["total"]
+    lim_mesh = (base["total"] + (io2["total"] - io1["total"]) + 0.2 * base["total"]) / \
+        base["total"]
+    r_mem = mem_long["rss_mb"] / mem_short["rss_mb"]
+    ok = lambda good: "yes" if good else "NO"  # noqa: E731
+    ratios = [
+        ["dentfair 1 worker / peer, per frame (loop medians)", f2(r_peer), "<= 1.0",
+         ok(r_peer <= 1.0)],
+        ["  same, whole runs (CLI run time / peer run time per frame)", f2(r_peer_run), "", ""],
+        [f"{workers_all} workers / 1 worker throughput (CLI run time)", f2(r_thr), ">= 1.7",
+         ok(r_thr >= 1.7)],
+        ["  same, wall time (Python start-up included)", f2(r_thr_wall), "", ""],
+        ["region x2 / base, per frame", f2(r_reg), "<= 2.2", ok(r_reg <= 2.2)],
+        ["mesh x2 / base, per frame", f2(r_mesh), f"<= {lim_mesh:.2f}", ok(r_mesh <= lim_mesh)],
+        ["  I/O floor mesh x2 / base (limit = 1 + I/O growth + 0.2)", f2(r_io), "", ""],
+        [f"peak RSS {mem_long['frames']} / {mem_short['frames']} frames "
+         f"({mem_method}, {args.memory_workers} worker(s))", f2(r_mem), "<= 1.2",
+         ok(r_mem <= 1.2)],
+        [f"1 worker and {workers_all} workers bit-identical", ok(identical), "yes",
+         ok(identical)],
+        ["  dentfair loop output = CLI 1-worker output", ok(loop_matches), "", ""],
+    ]
+    results["ratios"] = {r[0].strip(): r[1] for r in ratios}
+    elapsed = time.perf_counter() - t_begin
+    results["seconds"] = elapsed
+    results["memory_method"] = {"method": mem_method, "why": mem_why}
+    load_end = [round(x, 2) for x in os.getloadavg()] if hasattr(os, "getloadavg") else []
+
+    md = args.markdown
+    v = info["versions"]
+    print(f"{'**Machine**' if md else 'Machine'}: {info['platform']}, {info['cpu']}, "
+          f"os.cpu_count() {info['cpu_count']}, affinity {info['affinity']}, nproc "
+          f"{info['nproc']}, load average at start {info['loadavg']}, at end {load_end}; "
+          f"Python {info['python']}, numpy {v['numpy']}, scipy {v['scipy']}, "
+          f"trimesh {v['trimesh']}, USD {v['usd']}. "
+          f"{'**Date**' if md else 'Date'}: {info['date']}.")
+    print()
+    print(f"Mesh: open cylinder {b.n_around} x {b.n_along} quads ({b.n_points} vertices), "
+          f"painted band {b.n_painted} vertices; {args.frames} frames per timing run "
+          f"(base stage has {n_base}); memory runs: --method {mem_method} ({mem_why}), "
+          f"--workers {args.memory_workers}, {mem_short['frames']} vs {mem_long['frames']} "
+          f"frames; repeats: {args.repeats} (I/O floor, peer), {args.dentfair_repeats} "
+          f"(dentfair loops). ms/frame, read/compute/write: medians over frames (of the "
+          f"per-run medians); run ms/frame: the run's own time (set-up and commit included, "
+          f"Python start-up not) / frames; wall: the whole process / frames.")
+    print()
+    print(table(header, rows, md))
+    print()
+    print(table(["ratio", "value", "target", "met"], ratios, md))
+    print()
+    print(f"Benchmark took {elapsed:.0f} s. Peer: {PEER_ITERATIONS} iterations, lamb "
+          f"{PEER_LAMBDA}, no volume constraint, envelope blend. The machine may be shared: "
+          f"compare the load averages with the CPU count.")
+    if args.json:
+        args.json.write_text(json.dumps(results, indent=1, default=str))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

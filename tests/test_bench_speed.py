@@ -1,0 +1,78 @@
+"""scripts/bench_speed.py: the generated test mesh, and a toy-size run end to end."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "bench_speed.py"
+
+
+@pytest.fixture(scope="module")
+def bench():
+    spec = importlib.util.spec_from_file_location("bench_speed", SCRIPT)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod  # dataclasses resolve annotations through sys.modules
+    try:
+        spec.loader.exec_module(mod)
+        yield mod
+    finally:
+        sys.modules.pop(spec.name, None)
+
+
+@pytest.mark.parametrize("tiny", [False, True])
+def test_sizes_and_painted_band(bench, tiny):
+    sz = bench.sizes(tiny)
+    base, region2, mesh2 = sz["base"], sz["region2"], sz["mesh2"]
+    if not tiny:
+        assert (base.n_points, base.n_painted) == (100_000, 10_000)
+        assert (region2.n_points, region2.n_painted) == (100_000, 20_000)
+        assert (mesh2.n_points, mesh2.n_painted) == (200_000, 10_000)
+    assert mesh2.edge_along == pytest.approx(base.edge_along)
+    for s in sz.values():
+        env = bench.envelope(s)
+        assert env.shape == (s.n_points,) and env.dtype == np.float32
+        assert np.count_nonzero(env) == s.n_painted
+        assert env.min() == 0.0 and env.max() == 1.0
+        ring = env.reshape(s.n_around, s.n_along)[0]
+        # 1 over the middle, a falloff of `ramp` rings on each side, symmetric about the middle
+        assert np.count_nonzero(ring == 1.0) == s.painted - 2 * s.ramp
+        band = ring[ring > 0]
+        assert band.size == s.painted and np.array_equal(band, band[::-1])
+        assert np.flatnonzero(ring).mean() == pytest.approx(s.centre_ring)
+
+
+def test_frames_dent_and_motion(bench):
+    s = bench.sizes(True)["base"]
+    p0, p1 = bench.frame_points(s, 0), bench.frame_points(s, 12)
+    assert p0.shape == (s.n_points, 3)
+    r = np.hypot(p0[:, 0], p0[:, 1])
+    # the groove sits in the band's middle, depth 0.05 (x1.2 on one side); far rings untouched
+    assert 1.0 - r.max(initial=0) < 1e-12
+    assert r.min() == pytest.approx(1.0 - 0.06, abs=2e-3)
+    j = np.tile(np.arange(s.n_along), s.n_around)
+    assert abs(j[np.argmin(r)] - s.centre_ring) <= 1
+    assert not np.array_equal(p0, p1)  # the dent migrates, the cylinder sways
+
+
+def test_tiny_run_end_to_end(tmp_path):
+    out = tmp_path / "speed.json"
+    p = subprocess.run([sys.executable, str(SCRIPT), "--tiny", "--markdown", "--json", str(out)],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert "| measurement | mesh |" in p.stdout and "| ratio | value |" in p.stdout
+    assert "nproc" in p.stdout and "Date" in p.stdout
+    data = json.loads(out.read_text())
+    n_all = data["cli"]["all"]["workers"]
+    assert data["ratios"][f"1 worker and {n_all} workers bit-identical"] == "yes"
+    assert data["ratios"]["dentfair loop output = CLI 1-worker output"] == "yes"
+    assert data["cli"]["mem_long"]["frames"] == 20 and data["cli"]["mem_short"]["frames"] == 4
+    for runs in data["loops"].values():
+        for r in runs:
+            assert r["frames"] == 4 and len(r["total"]) == 4 and r["rss_mb"] > 0

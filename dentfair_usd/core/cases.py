@@ -15,6 +15,10 @@ Cases (``all_cases()``; names as in :data:`CASE_NAMES`):
 * ``ridge``: a flat 3 x 3 sheet (61 x 61), with a raised wrinkle (Gaussian across, sigma 0.15
   = 3 edges, height 0.045 -> 0.065, length 1.6 with ends tapered over 0.3) that translates 0.3
   across itself and turns 20 -> 35 degrees; mode ``wrinkle``. 16 frames.
+* ``wavy``: the same wrinkle on a sheet that is a travelling, growing wave
+  ``z = A_t sin(2 pi x / 3 + phi_t)`` (A 0.15 -> 0.3, phi 0 -> 0.8 rad), displaced along the
+  wave's normal: the flat ``ridge`` is exactly recoverable by any fill that reproduces a plane,
+  this one is not (the curvature under the wrinkle varies and changes sign). 16 frames.
 * ``sphere``: a radius-1 UV sphere (48 latitudes x 96 longitudes, poles open) with a curved
   groove (sigma 2.5 edges = 0.16, depth 0.07 -> 0.10) along a 140-degree arc (ends tapered over
   25 degrees) of a small circle about a tilted axis (latitude 55, longitude 30 degrees), so the
@@ -29,7 +33,7 @@ Cases (``all_cases()``; names as in :data:`CASE_NAMES`):
 The envelope is 1 within 1.5 edge lengths of any vertex the dent moves on any frame, then falls
 off by smoothstep over 5 edge lengths (rest-pose Euclidean distance) to exactly 0.
 
-The first three come as quads (``_quad``) and triangles (``_tri``, alternating diagonals);
+The first four come as quads (``_quad``) and triangles (``_tri``, alternating diagonals);
 every case also has a ``_noisy`` variant: isotropic Gaussian noise of sigma 0.2% of the
 truth's first-frame bounding-box diagonal added to D on every vertex and frame, drawn from a
 generator seeded by the case name (the same D for every method).
@@ -232,8 +236,14 @@ def bending_neck(
 
 def ridge_sheet(
     triangles: bool = False, noisy: bool = False, n_frames: int = 16, n: int = 61,
+    wavy: bool = False,
 ) -> DentCase:
-    """A flat sheet with a raised wrinkle that grows, translates and turns."""
+    """A sheet with a raised wrinkle that grows, translates and turns.
+
+    ``wavy=False``: the sheet is flat (z = 0). ``wavy=True``: it is a travelling, growing wave
+    ``z = A_t sin(2 pi x / 3 + phi_t)`` (A 0.15 -> 0.3, phi 0 -> 0.8), so the curvature under
+    the wrinkle varies along and across it and changes sign.
+    """
     size = 3.0
     pts, counts, indices = synthetic.sheet(n, n, size=size)
     u = _ramp(n_frames)
@@ -247,11 +257,19 @@ def ridge_sheet(
     across = -s * x + c * y - offset[:, None]
     height = height_max[:, None] * bump_profile(across, sigma) * _end_taper(along, 0.8, 0.3)
     truth = np.broadcast_to(pts, (n_frames, *pts.shape)).copy()
-    normal = np.broadcast_to([0.0, 0.0, 1.0], truth.shape)
+    if wavy:
+        amp, phase, k = (0.15 + 0.15 * u)[:, None], (0.8 * u)[:, None], 2 * np.pi / size
+        truth[..., 2] = amp * np.sin(k * x + phase)
+        grad = np.stack([-amp * k * np.cos(k * x + phase) * np.ones_like(y),
+                         np.zeros_like(truth[..., 2]), np.ones_like(truth[..., 2])], axis=-1)
+        normal = grad / np.linalg.norm(grad, axis=-1, keepdims=True)
+    else:
+        normal = np.broadcast_to([0.0, 0.0, 1.0], truth.shape)
     return _finish(
-        "ridge", counts, indices, truth, height, normal, "wrinkle",
+        "wavy" if wavy else "ridge", counts, indices, truth, height, normal, "wrinkle",
         triangles=triangles, irregular=False, noisy=noisy, edge=size / (n - 1),
-        description="flat sheet, raised wrinkle growing 0.045->0.065, translating and turning",
+        description=("travelling-wave" if wavy else "flat")
+        + " sheet, raised wrinkle growing 0.045->0.065, translating and turning",
     )
 
 
@@ -323,6 +341,8 @@ _BUILDERS = {
     "neck_tri": lambda noisy: bending_neck(True, noisy),
     "ridge_quad": lambda noisy: ridge_sheet(False, noisy),
     "ridge_tri": lambda noisy: ridge_sheet(True, noisy),
+    "wavy_quad": lambda noisy: ridge_sheet(False, noisy, wavy=True),
+    "wavy_tri": lambda noisy: ridge_sheet(True, noisy, wavy=True),
     "sphere_quad": lambda noisy: sphere_groove(False, noisy),
     "sphere_tri": lambda noisy: sphere_groove(True, noisy),
     "irregular": lambda noisy: irregular_groove(noisy),

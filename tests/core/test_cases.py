@@ -16,8 +16,8 @@ def all_cases() -> dict[str, cases.DentCase]:
 
 def test_registry_names(all_cases):
     assert set(all_cases) == set(cases.CASE_NAMES)
-    assert len(cases.CASE_NAMES) == len(set(cases.CASE_NAMES)) == 14
-    for base in ("neck", "ridge", "sphere"):
+    assert len(cases.CASE_NAMES) == len(set(cases.CASE_NAMES)) == 18
+    for base in ("neck", "ridge", "wavy", "sphere"):
         for kind in ("quad", "tri"):
             assert f"{base}_{kind}" in all_cases and f"{base}_{kind}_noisy" in all_cases
     assert "irregular" in all_cases and "irregular_noisy" in all_cases
@@ -38,7 +38,7 @@ def test_shapes_sizes_and_flags(all_cases):
         assert c.envelope.shape == (c.n_vertices,)
         assert np.all(np.isfinite(c.truth)) and np.all(np.isfinite(c.dented))
         assert c.noisy == c.name.endswith("_noisy")
-        assert c.mode == ("wrinkle" if c.name.startswith("ridge") else "dent")
+        assert c.mode == ("wrinkle" if c.name.startswith(("ridge", "wavy")) else "dent")
         counts = set(np.unique(c.face_vertex_counts).tolist())
         assert counts == ({3} if c.triangles else {4}), c.name
         assert c.triangles == ("_tri" in c.name or c.irregular)
@@ -96,7 +96,7 @@ def test_displacement_along_truth_normal_with_the_mode_sign(all_cases):
 
 
 def test_dent_deepens_and_migrates(all_cases):
-    for name in ("neck_quad", "ridge_quad", "sphere_quad", "irregular"):
+    for name in ("neck_quad", "ridge_quad", "wavy_tri", "sphere_quad", "irregular"):
         c = all_cases[name]
         h = np.linalg.norm(c.clean_dented - c.truth, axis=-1)
         assert h[-1].max() > 1.3 * h[0].max(), name
@@ -133,6 +133,12 @@ def test_surfaces_lie_on_their_analytic_truth(all_cases):
     np.testing.assert_allclose(np.linalg.norm(s, axis=-1), 1.0, atol=1e-12)
     r = all_cases["ridge_quad"].truth
     assert np.all(r[..., 2] == 0.0)
+    w = all_cases["wavy_quad"].truth
+    np.testing.assert_array_equal(w[..., :2], r[..., :2])
+    u = np.linspace(0.0, 1.0, len(w))[:, None]
+    np.testing.assert_allclose(
+        w[..., 2], (0.15 + 0.15 * u) * np.sin(2 * np.pi / 3 * w[..., 0] + 0.8 * u), atol=1e-12
+    )
     ir = all_cases["irregular"].truth
     amp = np.linspace(0.1, 0.3, len(ir))[:, None]
     np.testing.assert_allclose(ir[..., 2], amp * 0.5 * (ir[..., 0] ** 2 - ir[..., 1] ** 2),

@@ -265,7 +265,7 @@ def curvature_fill(
     triangles: np.ndarray,
     tri_weights: np.ndarray,
     normal_iterations: int = 4,
-    metric_passes: int = 1,
+    metric_passes: int = 2,
     smooth_rings: int = 0,
 ) -> np.ndarray:
     """Fill the dent to the surrounding *curvature*: a rest-curvature anisotropic fairing.
@@ -474,30 +474,44 @@ def curvature_roughness(points: np.ndarray, topo: MeshTopology, free: np.ndarray
 
 
 def pick_smoothest(
-    candidates: list[np.ndarray],
-    points: np.ndarray,
-    topo: MeshTopology,
-    free: np.ndarray,
-    envelope: np.ndarray,
+    candidates: list[np.ndarray], points: np.ndarray, topo: MeshTopology, free: np.ndarray
 ) -> np.ndarray:
-    """The candidate fill whose envelope-blended result is most evenly curved.
+    """The candidate fill whose curvature varies least (see :func:`curvature_roughness`).
 
-    Each candidate is judged as the user will see it: ``points`` plus the envelope times its
-    normal correction (see :func:`curvature_roughness`). The first two candidates are the
-    linear (always stable) fills; a later candidate that moves any vertex further than twice
-    their largest move, or is not finite, is dropped, so a diverging fixed-point fill can never
-    be chosen.
+    The first two candidates are the linear (always stable) fills; a later candidate that
+    moves any vertex further than twice their largest move, or is not finite, is dropped, so
+    a diverging fixed-point fill can never be chosen.
     """
     move = [np.abs(c[free] - points[free]).max() if free.any() else 0.0 for c in candidates]
     bound = 2.0 * max(move[:2])
     scores = []
     for c, mv in zip(candidates, move, strict=True):
         ok = bool(np.all(np.isfinite(c))) and mv <= bound
-        if ok:
-            blended = points + envelope[:, None] * normal_part(c - points, c, topo)
-            r = curvature_roughness(blended, topo, free)
-        scores.append(r if ok and np.isfinite(r) else np.inf)
+        r = curvature_roughness(c, topo, free) if ok else np.inf
+        scores.append(r if np.isfinite(r) else np.inf)
     return candidates[int(np.argmin(scores))]
+
+
+def envelope_weight(envelope: np.ndarray, sweeps: int) -> np.ndarray:
+    """The fraction of the converged correction applied at each vertex.
+
+    In eq. 3 the envelope is each sweep's step toward the relaxed position, so after ``n``
+    sweeps toward a fixed target a vertex has gone ``1 - (1 - e)^n`` of the way. The converged
+    fast path applies that fraction of its correction: ``sweeps = 1`` scales the correction
+    by the envelope itself; larger values make a mid-grey envelope correct almost fully while
+    keeping the soft start at the envelope's edge (0 stays exactly 0, 1 stays 1).
+
+    Parameters
+    ----------
+    envelope : (M,) float in [0, 1]
+    sweeps : int >= 1
+
+    Returns
+    -------
+    (M,) float64 in [0, 1]
+    """
+    e = np.asarray(envelope, dtype=np.float64)
+    return 1.0 - (1.0 - e) ** int(sweeps)
 
 
 def normal_part(correction: np.ndarray, surface: np.ndarray, topo: MeshTopology) -> np.ndarray:
@@ -731,10 +745,11 @@ def dentfair_frame(
             candidates = [solve_fairing(stiff, mass, p, free, 2),
                           solve_fairing(k_iso, m_iso, p, free, 2),
                           curvature_fill(k_iso, m_iso, p, free, sub, iso, tris, tri_w)]
-            solved = pick_smoothest(candidates, p_in, sub, free, e)
+            solved = pick_smoothest(candidates, p_in, sub, free)
         else:
             solved = solve_fairing(stiff, mass, p, free, 1 if options.fill == "chord" else 2)
-        fixed = p_in + e[:, None] * normal_part(solved - p_in, solved, sub)
+        weight = envelope_weight(e, options.envelope_sweeps)
+        fixed = p_in + weight[:, None] * normal_part(solved - p_in, solved, sub)
 
     # Step 7: blend the pulled area into the rest.
     fixed = blend(fixed, sub, np.where(free, e, 0.0), options.blend_iterations, nr)

@@ -56,6 +56,9 @@ class DentFairOptions:
         convergence, a straight chord across the dent (the paper's fixed point). ``"auto"``
         (default): computes the anisotropic and isotropic biharmonic fills and the isotropic
         curvature fill and keeps the one whose mean curvature varies least over the fill.
+    envelope_sweeps : int >= 1
+        In the converged fast path, the envelope acts as eq. 3's step over this many sweeps:
+        a vertex gets ``1 - (1 - e)^n`` of the correction (1: exactly ``e``).
     denoise : {"auto", "off"}
         ``"auto"``: when the painted region is rough from vertex to vertex (scanner-like
         noise), work on a Taubin-smoothed copy of it, so noise is neither taken for valleys nor
@@ -80,6 +83,7 @@ class DentFairOptions:
     anisotropy: float = 0.01
     zone_width: float = 3.5
     fill: str = "auto"
+    envelope_sweeps: int = 1
     denoise: str = "auto"
     iterations: int = 0
     blend_iterations: int = 0
@@ -108,6 +112,9 @@ class DentFairOptions:
                      "blend_iterations"):
             if int(getattr(self, name)) != getattr(self, name) or getattr(self, name) < 0:
                 raise ValueError(f"{name} must be a whole number >= 0, got {getattr(self, name)}")
+        n_sw = self.envelope_sweeps
+        if int(n_sw) != n_sw or n_sw < 1:
+            raise ValueError(f"envelope_sweeps must be a whole number >= 1, got {n_sw}")
         n_base = self.baseline_iterations
         if int(n_base) != n_base or n_base < 1:
             raise ValueError(f"baseline_iterations must be >= 1, got {self.baseline_iterations}")

@@ -199,14 +199,13 @@ def test_pick_smoothest_prefers_the_even_fill_and_drops_diverging_ones():
     from dentfair_usd.core.fairing import pick_smoothest
 
     p, d, topo, free, tris, w, iso = _sphere_patch()
-    env = np.ones(len(p))
     flat = d.copy()
     flat[free] = d[free] * 0.98  # an uneven candidate: a shrunk patch
     exploded = d.copy()
     exploded[free] *= 50.0
-    chosen = pick_smoothest([flat, p, exploded], d, topo, free, env)
+    chosen = pick_smoothest([flat, p, exploded], d, topo, free)
     assert chosen is p
-    chosen = pick_smoothest([flat, d, np.full_like(d, np.nan)], d, topo, free, env)
+    chosen = pick_smoothest([flat, d, np.full_like(d, np.nan)], d, topo, free)
     assert chosen is not None and np.all(np.isfinite(chosen))
 
 

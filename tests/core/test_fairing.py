@@ -236,3 +236,14 @@ def test_dent_zone_follows_the_valley_beyond_the_seeds(neck):
     dented = np.linalg.norm(neck.dented - neck.truth, axis=1) > 1e-3 * 0.12
     assert zone[dented].all()
     assert zone.sum() < 0.8 * len(zone)
+
+
+def test_envelope_weight_is_the_paper_step_over_n_sweeps():
+    from dentfair_usd.core.fairing import envelope_weight
+
+    e = np.array([0.0, 0.25, 0.5, 1.0])
+    np.testing.assert_array_equal(envelope_weight(e, 1), e)
+    w4 = envelope_weight(e, 4)
+    assert w4[0] == 0.0 and w4[-1] == 1.0
+    np.testing.assert_allclose(w4[2], 1 - 0.5**4)
+    assert np.all(w4[1:-1] > e[1:-1])

@@ -289,7 +289,8 @@ _WRAPPER = (
     "r=resource.getrusage(resource.RUSAGE_CHILDREN)\n"
     "sys.stdout.write(p.stdout)\n"
     "sys.stderr.write(p.stderr)\n"
-    f"print({MARK!r}+json.dumps(dict(rc=p.returncode,wall=w,maxrss_kb=r.ru_maxrss)))\n"
+    f"print({MARK!r}+json.dumps(dict(rc=p.returncode,wall=w,maxrss_kb=r.ru_maxrss,"
+    "cpu=r.ru_utime+r.ru_stime)))\n"
 )
 
 
@@ -298,7 +299,8 @@ class RunFailed(RuntimeError):
 
 
 def measure(cmd: list[str], env: dict[str, str]) -> dict[str, Any]:
-    """Run ``cmd`` in a fresh wrapper; returns ``rc``, ``wall`` (s), ``rss_mb`` and ``stdout``."""
+    """Run ``cmd`` in a fresh wrapper; returns ``wall`` and ``cpu`` (user + system, every
+    process of the run) in seconds, ``rss_mb`` and ``stdout``."""
     p = subprocess.run([sys.executable, "-c", _WRAPPER, *cmd], capture_output=True, text=True,
                        env=env)
     lines = p.stdout.splitlines()
@@ -308,7 +310,8 @@ def measure(cmd: list[str], env: dict[str, str]) -> dict[str, Any]:
         raise RunFailed(f"{' '.join(cmd)}\nexit {info and info['rc']}\n{p.stdout[-2000:]}"
                         f"\n{p.stderr[-4000:]}")
     out = "\n".join(ln for ln in lines if not ln.startswith(MARK))
-    return {"wall": info["wall"], "rss_mb": info["maxrss_kb"] / 1024.0, "stdout": out}
+    return {"wall": info["wall"], "cpu": info["cpu"], "rss_mb": info["maxrss_kb"] / 1024.0,
+            "stdout": out}
 
 
 def child_env() -> dict[str, str]:
@@ -326,7 +329,7 @@ def run_loop(kind: str, stage: Path, out: Path, frames: str, method: str,
            "--child-method", method]
     m = measure(cmd, env)
     res = json.loads(m["stdout"].strip().splitlines()[-1])
-    res.update(wall=m["wall"], rss_mb=m["rss_mb"])
+    res.update(wall=m["wall"], cpu=m["cpu"], rss_mb=m["rss_mb"])
     return res
 
 
@@ -344,7 +347,8 @@ def run_cli(stage: Path, out: Path, frames: str, workers: int, method: str | Non
     if not hit:
         raise RunFailed(f"no summary line in the output of {' '.join(cmd)}:\n{m['stdout']}")
     return {"frames": int(hit.group(1)), "run": float(hit.group(2)), "wall": m["wall"],
-            "rss_mb": m["rss_mb"], "workers": workers, "method": method or "dentfair"}
+            "cpu": m["cpu"], "rss_mb": m["rss_mb"], "workers": workers,
+            "method": method or "dentfair"}
 
 
 def same_samples(a: Path, b: Path) -> bool:
@@ -556,6 +560,7 @@ def main(argv: list[str] | None = None) -> int:
             "run": float(np.median([1e3 * r["run"] / r["frames"] for r in runs])),
             "wall": float(np.median([1e3 * r["wall"] / r["frames"] for r in runs])),
             "setup": float(np.median([r["setup"] for r in runs])),
+            "cpu": float(np.median([r["cpu"] / r["wall"] for r in runs])),
             "rss": float(max(r["rss_mb"] for r in runs)), "n": len(runs)}
 
     figs = {label: loop_fig(label) for label in loops}
@@ -568,7 +573,8 @@ def main(argv: list[str] | None = None) -> int:
         rows.append([label, count(s.n_points), count(s.n_painted),
                      str(args.frames), "1", f1(fig["total"]), f1(fig["read"]),
                      f1(fig["compute"]), f1(fig["write"]), f"{fig['setup']:.2f}",
-                     f1(fig["run"]), f1(fig["wall"]), f"{fig['rss']:.0f}", str(fig["n"])])
+                     f1(fig["run"]), f1(fig["wall"]), f2(fig["cpu"]), f"{fig['rss']:.0f}",
+                     str(fig["n"])])
     b = sz["base"]
     cli_rows = [("dentfair CLI, 1 worker", clis["1"]),
                 (f"dentfair CLI, {workers_all} workers", clis["all"])]
@@ -579,10 +585,10 @@ def main(argv: list[str] | None = None) -> int:
         rows.append([label, count(b.n_points), count(b.n_painted), str(c["frames"]),
                      str(c["workers"]), "–", "–", "–", "–", "–",
                      f1(1e3 * c["run"] / c["frames"]), f1(1e3 * c["wall"] / c["frames"]),
-                     f"{c['rss_mb']:.0f}", "1"])
+                     f2(c["cpu"] / c["wall"]), f"{c['rss_mb']:.0f}", "1"])
     header = ["measurement", "mesh", "painted", "frames", "workers", "ms/frame", "read",
-              "compute", "write", "setup s", "run ms/frame", "wall ms/frame", "peak RSS MB",
-              "runs"]
+              "compute", "write", "setup s", "run ms/frame", "wall ms/frame", "CPU/wall",
+              "peak RSS MB", "runs"]
 
     base, peer = figs["dentfair loop"], figs["peer: trimesh filter_laplacian x20"]
     io1, io2 = figs["I/O floor"], figs["I/O floor, mesh x2"]
@@ -637,7 +643,8 @@ def main(argv: list[str] | None = None) -> int:
           f"frames; repeats: {args.repeats} (I/O floor, peer), {args.dentfair_repeats} "
           f"(dentfair loops). ms/frame, read/compute/write: medians over frames (of the "
           f"per-run medians); run ms/frame: the run's own time (set-up and commit included, "
-          f"Python start-up not) / frames; wall: the whole process / frames.")
+          f"Python start-up not) / frames; wall: the whole process / frames; CPU/wall: CPU "
+          f"seconds of all the run's processes / wall seconds (about 1 per busy core).")
     print()
     print(table(header, rows, md))
     print()

@@ -605,13 +605,12 @@ def dent_zone(
     """The vertices the dent occupies: where its curvature stands out, grown by a margin.
 
     The dent's curvature anomaly (concave floor, convex flanks) is the set of reached vertices
-    whose smoothed curvature differs from its local trend (its average over three half-widths)
-    by more than ``anomaly`` times the seeds' median excess. That set follows the valley
-    wherever it runs, even where the seeds do not cover it. It is then grown until its radius
-    reaches ``width`` half-widths ``sigma`` of the dent. ``sigma`` is read off the ring
-    profile: the seed band's own half-width plus the rings out to the inflection, where the
-    ring-mean curvature first drops to the median. For a Gaussian cross-section ``sigma`` is
-    one standard deviation.
+    whose smoothed curvature differs from the region's median by more than ``anomaly`` times
+    the seeds' median excess. That set follows the valley wherever it runs, even where the
+    seeds do not cover it. It is then grown until its radius reaches ``width`` half-widths
+    ``sigma`` of the dent, ``sigma`` being read off the ring profile (the seed band's own
+    half-width plus the rings out to the inflection, where the ring-mean curvature first
+    drops to the median). For a Gaussian cross-section ``sigma`` is one standard deviation.
 
     Parameters
     ----------
@@ -655,12 +654,6 @@ def dent_zone(
         band &= (adjacency @ band.astype(np.float64)) >= deg
         half += 1
     sigma = half - 1 + inflection
-    # Measure the anomaly against the local trend, not the region's median: a base surface
-    # whose own curvature varies (a wave, a bend) must not be taken for part of the dent.
-    from .seeds import graph_average
-
-    trend = graph_average(curvature, adjacency, max(2, int(np.ceil(3.0 * sigma))))
-    excess = sign * (curvature - trend)
     peak = float(np.median(excess[seeds]))
     cut = anomaly * peak
     if noise_floor:

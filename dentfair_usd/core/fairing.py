@@ -29,7 +29,8 @@ from .directions import (
 )
 from .normals import face_areas, vertex_normals
 from .options import DentFairOptions
-from .seeds import select_seeds
+from .seeds import graph_average, select_seeds
+from .smoothing import taubin_smooth, umbrella_operator
 from .topology import MeshTopology
 
 __all__ = [
@@ -39,6 +40,7 @@ __all__ = [
     "anisotropic_operator",
     "solve_fairing",
     "curvature_fill",
+    "converged_fill",
     "fem_pattern",
     "explicit_fairing",
     "blend",
@@ -479,8 +481,6 @@ def blend(
     p = np.array(points, dtype=np.float64)
     if iterations <= 0:
         return p
-    from .smoothing import umbrella_operator
-
     avg = umbrella_operator(topo)[:n_rows]
     step = np.asarray(envelope, dtype=np.float64)[:n_rows, None]
     for _ in range(int(iterations)):
@@ -581,8 +581,6 @@ def noise_level(points: np.ndarray, topo: MeshTopology, normals: np.ndarray, n_r
     ``n_rows`` vertices, divided by the median edge length: about 0 on clean meshes, and about
     the noise sigma over the edge length on noisy ones.
     """
-    from .smoothing import umbrella_operator
-
     avg = umbrella_operator(topo)
     lap = np.einsum("ij,ij->i", avg @ points - points, normals)
     high = (lap - avg @ lap)[:n_rows]
@@ -667,6 +665,51 @@ def dent_zone(
     return zone
 
 
+def converged_fill(
+    points: np.ndarray,
+    reference: np.ndarray,
+    free: np.ndarray,
+    region: Region,
+    tensors: np.ndarray,
+    normals: np.ndarray,
+    fill: str,
+) -> np.ndarray:
+    """The converged fill of the free vertices by the method ``fill`` names.
+
+    Parameters
+    ----------
+    points : (M, 3) float
+        The region's working points (the input, or its denoised copy).
+    reference : (M, 3) float
+        The input points, against which ``"auto"`` bounds its candidates' moves.
+    free : (M,) bool
+    region : Region
+    tensors : (M, 3, 3) float
+        Anisotropic diffusion tensors (:func:`diffusion_tensors`).
+    normals : (M, 3) float
+    fill : {"auto", "biharmonic", "curvature", "chord"}
+
+    Returns
+    -------
+    (M, 3) float64
+    """
+    sub, tris, tri_w, pat = (region.topology, region.fem_triangles, region.fem_weights,
+                             region.fem_pattern)
+    stiff, mass = anisotropic_stiffness(points, tris, tri_w, tensors, pat)
+    if fill == "curvature":
+        return curvature_fill(stiff, mass, points, free, sub, tensors, tris, tri_w, pattern=pat)
+    if fill != "auto":
+        return solve_fairing(stiff, mass, points, free, 1 if fill == "chord" else 2)
+    iso = diffusion_tensors(np.zeros_like(normals), np.zeros(len(points)), normals, 1.0)
+    k_iso, m_iso = anisotropic_stiffness(points, tris, tri_w, iso, pat)
+    candidates = [
+        solve_fairing(stiff, mass, points, free, 2),
+        solve_fairing(k_iso, m_iso, points, free, 2),
+        curvature_fill(k_iso, m_iso, points, free, sub, iso, tris, tri_w, pattern=pat),
+    ]
+    return pick_smoothest(candidates, reference, sub, free)
+
+
 def dentfair_frame(
     points: np.ndarray,
     envelope: np.ndarray,
@@ -704,8 +747,6 @@ def dentfair_frame(
     if options.denoise == "auto" and noise_level(p, sub, normals, nr) > NOISE_THRESHOLD:
         # Scanner-like noise hides the valley and makes every curvature estimate random: work
         # on a denoised copy of the painted region (the envelope still scales the result).
-        from .smoothing import taubin_smooth
-
         mask = np.zeros(m)
         mask[:nr] = 1.0
         p = taubin_smooth(p_in, sub, mask, DENOISE_ITERATIONS)
@@ -724,7 +765,8 @@ def dentfair_frame(
     )
     if seeds.size == 0:
         if denoised:
-            out[region.vertices[:nr]] = (p_in + e[:, None] * normal_part(p - p_in, p, sub))[:nr]
+            w = envelope_weight(e, options.envelope_sweeps)
+            out[region.vertices[:nr]] = (p_in + w[:, None] * normal_part(p - p_in, p, sub))[:nr]
         return out, 0
 
     # Step 3: precise curvature at the seeds; the direction across the valley.
@@ -751,8 +793,6 @@ def dentfair_frame(
     coherence = np.abs(field)
 
     # The unknowns: the dent's zone inside the region.
-    from .seeds import graph_average
-
     ks = graph_average(k, region.region_adjacency, options.curvature_smoothing)
     sign = 1 if kind[0] > 0 else -1
     free = np.zeros(m, dtype=bool)
@@ -769,22 +809,7 @@ def dentfair_frame(
         fixed = p_in + normal_part(fixed - p_in, fixed, sub)
     else:
         tensors = diffusion_tensors(directions, coherence, normals, options.anisotropy)
-        tris, tri_w = region.fem_triangles, region.fem_weights
-        pat = region.fem_pattern
-        stiff, mass = anisotropic_stiffness(p, tris, tri_w, tensors, pat)
-        if options.fill == "curvature":
-            solved = curvature_fill(stiff, mass, p, free, sub, tensors, tris, tri_w,
-                                    pattern=pat)
-        elif options.fill == "auto":
-            iso = diffusion_tensors(directions, np.zeros(m), normals, 1.0)
-            k_iso, m_iso = anisotropic_stiffness(p, tris, tri_w, iso, pat)
-            candidates = [solve_fairing(stiff, mass, p, free, 2),
-                          solve_fairing(k_iso, m_iso, p, free, 2),
-                          curvature_fill(k_iso, m_iso, p, free, sub, iso, tris, tri_w,
-                                         pattern=pat)]
-            solved = pick_smoothest(candidates, p_in, sub, free)
-        else:
-            solved = solve_fairing(stiff, mass, p, free, 1 if options.fill == "chord" else 2)
+        solved = converged_fill(p, p_in, free, region, tensors, normals, options.fill)
         weight = envelope_weight(e, options.envelope_sweeps)
         fixed = p_in + weight[:, None] * normal_part(solved - p_in, solved, sub)
 

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .fairing import RegionCache, dentfair_frame
 from .options import DentFairOptions
 from .smoothing import laplacian_smooth, taubin_smooth
 from .topology import MeshTopology
@@ -95,8 +96,6 @@ class DentFairer:
         self.topology = MeshTopology(n_points, face_vertex_counts, face_vertex_indices)
         self.options = options or DentFairOptions()
         self.left_handed = left_handed
-        from .fairing import RegionCache
-
         self._regions = RegionCache(self.topology)
 
     def fix(self, points: np.ndarray, envelope: np.ndarray) -> FrameResult:
@@ -127,8 +126,6 @@ class DentFairer:
         elif opt.method == "taubin":
             fixed = taubin_smooth(out, self.topology, e, opt.baseline_iterations)
         else:
-            from .fairing import dentfair_frame
-
             fixed, n_seeds = dentfair_frame(
                 out, e, self.topology, opt, self._regions, left_handed=self.left_handed
             )

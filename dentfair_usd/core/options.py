@@ -29,7 +29,8 @@ class DentFairOptions:
     method : {"dentfair", "laplacian", "taubin"}
         The seed's method, or a classic baseline with the same envelope semantics.
     strength : float in [0, 1]
-        Multiplies the envelope: the fraction of the correction applied.
+        The fraction of the correction applied (for the baselines, it multiplies the
+        envelope, their step size).
     seed_threshold : float > 0
         How far above the region's typical curvature, in robust standard deviations, a vertex
         must be to seed the valley.
@@ -46,8 +47,9 @@ class DentFairOptions:
     anisotropy : float in (0, 1]
         Coupling along the valley relative to across it (1 is isotropic smoothing).
     zone_width : float >= 0
-        Radius of the fairing zone around the seeds, in the dent's half-widths (read from the
-        curvature profile); 0 fairs every painted vertex the front reaches.
+        Radius of the fairing zone in the dent's half-widths (read from the curvature
+        profile): the dent's curvature anomaly grown to this radius; 0 fairs every painted
+        vertex the front reaches.
     fill : {"auto", "biharmonic", "curvature", "chord"}
         How the converged fairing fills the dent. ``"biharmonic"``: eq. 3's anisotropic
         operator applied twice (matches the slope on both sides). ``"curvature"``: carries the

@@ -27,7 +27,7 @@ from .directions import (
     propagate_directions,
     relax_directions,
 )
-from .normals import face_areas, vertex_normals
+from .normals import vertex_normals
 from .options import DentFairOptions
 from .seeds import graph_average, select_seeds
 from .smoothing import taubin_smooth, umbrella_operator
@@ -769,9 +769,14 @@ def dentfair_frame(
             out[region.vertices[:nr]] = (p_in + w[:, None] * normal_part(p - p_in, p, sub))[:nr]
         return out, 0
 
-    # Step 3: precise curvature at the seeds; the direction across the valley.
-    weights = sub.edge_face_areas(face_areas(p, sub))
-    _, _, d1, d2 = principal_curvatures(p, sub, normals, seeds, weights)
+    # Step 3: precise curvature at the seeds; the direction across the valley. With curvature
+    # guidance the whole domain needs it anyway: fit once and read the seeds off it (each
+    # vertex's fit is independent of which others are asked for).
+    if options.curvature_guidance > 0:
+        k1, k2, g1, g2 = principal_curvatures(p, sub, normals)
+        d1, d2 = g1[seeds], g2[seeds]
+    else:
+        _, _, d1, d2 = principal_curvatures(p, sub, normals, seeds)
     seed_dirs = np.where((kind > 0)[:, None], d1, d2)
 
     # Steps 4-5: advancing front, then sign-invariant relaxation with the seeds locked.
@@ -782,7 +787,6 @@ def dentfair_frame(
     locked[seeds] = True
     guide = None
     if options.curvature_guidance > 0:
-        k1, k2, g1, _ = principal_curvatures(p, sub, normals)
         spread = k1 - k2
         scale = float(np.median(spread[seeds])) or 1.0
         guide = (options.curvature_guidance * np.minimum(spread / scale, 1.0)

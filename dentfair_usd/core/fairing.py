@@ -18,6 +18,7 @@ from collections import OrderedDict
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.sparse.csgraph import connected_components
 
 from .curvature import fast_curvature, principal_curvatures
 from .directions import (
@@ -38,6 +39,7 @@ __all__ = [
     "RegionCache",
     "anisotropic_weights",
     "anisotropic_operator",
+    "factor_spd",
     "solve_fairing",
     "curvature_fill",
     "converged_fill",
@@ -247,6 +249,26 @@ def fem_pattern(triangles: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray, 
     return np.cumsum(indptr), c.astype(np.int64), slot.astype(np.int64)
 
 
+def factor_spd(matrix: sp.spmatrix) -> spla.SuperLU:
+    """Sparse LU of a symmetric positive definite matrix, without pivoting.
+
+    SuperLU in symmetric mode: minimum degree on ``A + A^T`` and the diagonal as pivots (an SPD
+    matrix needs no pivoting). Measured on the speed benchmark's 7.9k-vertex zone: the order-2
+    system factors in 65 ms against 101 ms with MMD on ``A^T A`` and partial pivoting (the
+    previous choice), with 16 % less fill; COLAMD is 2-5x slower.
+
+    Parameters
+    ----------
+    matrix : (U, U) sparse, symmetric positive definite
+
+    Returns
+    -------
+    scipy.sparse.linalg.SuperLU
+    """
+    return spla.splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                     options={"SymmetricMode": True})
+
+
 def solve_fairing(
     stiffness: sp.csr_matrix, mass: np.ndarray, points: np.ndarray, free: np.ndarray,
     order: int = 2,
@@ -277,12 +299,8 @@ def solve_fairing(
     else:
         inv = np.divide(1.0, mass, out=np.zeros_like(mass), where=mass > 0)
         system = (k_u @ sp.diags(inv) @ stiffness).tocsr()
-    a = system[:, free].tocsc()
     b = -(system[:, ~free] @ points[~free])
-    # Minimum-degree orderings keep the fill lowest here (measured on a 8k-vertex zone:
-    # order 1 24 ms with MMD on A+A^T, order 2 89 ms with MMD on A^T A, COLAMD 2-5x slower).
-    spec = "MMD_AT_PLUS_A" if order == 1 else "MMD_ATA"
-    x = spla.splu(a, permc_spec=spec).solve(b)
+    x = factor_spd(system[:, free]).solve(b)
     out = np.array(points, dtype=np.float64)
     out[free] = x
     return out
@@ -360,7 +378,7 @@ def curvature_fill(
     m = mass
     for _ in range(int(metric_passes) + 1):
         k_u = k[free]
-        lu = spla.splu(k_u[:, free].tocsc(), permc_spec="MMD_AT_PLUS_A")
+        lu = factor_spd(k_u[:, free])
         k_uf = k_u[:, fixed]
         carried = lu.solve(-(k_uf @ boundary))  # harmonic interpolation of (eta, tau)
         rhs0 = -(k_uf @ points[fixed])
@@ -570,6 +588,11 @@ def normal_part(correction: np.ndarray, surface: np.ndarray, topo: MeshTopology)
 NOISE_THRESHOLD = 0.05
 DENOISE_ITERATIONS = 30
 NOISY_MIN_COMPONENT = 12
+# On a denoised surface the dent's anomaly is cut at 0.3 of the seeds' excess (0.1 when clean)
+# and kept where connected to the seeds. Measured on the noisy cases (3 frames each): the zone
+# then covers the dent (it covered 32-56 % of it with the previous 3-MAD noise floor, which the
+# dent's own flanks inflate), and the residual drops on all of them; 0.2 and 0.4-0.7 do worse.
+NOISY_ANOMALY = 0.3
 
 
 def noise_level(points: np.ndarray, topo: MeshTopology, normals: np.ndarray, n_rows: int) -> float:
@@ -598,7 +621,7 @@ def dent_zone(
     sign: int,
     width: float,
     anomaly: float = 0.1,
-    noise_floor: bool = False,
+    denoised: bool = False,
 ) -> np.ndarray:
     """The vertices the dent occupies: where its curvature stands out, grown by a margin.
 
@@ -625,8 +648,10 @@ def dent_zone(
         Zone radius in half-widths; 0 takes every reached vertex.
     anomaly : float
         Fraction of the seeds' excess curvature that marks a vertex as part of the dent.
-    noise_floor : bool
-        The surface was denoised: also require three robust deviations of the excess.
+    denoised : bool
+        The surface was denoised, so residual noise leaves anomaly blobs all over the region:
+        the cut is ``NOISY_ANOMALY`` of the seeds' excess instead of ``anomaly``, and only the
+        anomaly connected to the seeds counts.
 
     Returns
     -------
@@ -653,16 +678,23 @@ def dent_zone(
         half += 1
     sigma = half - 1 + inflection
     peak = float(np.median(excess[seeds]))
-    cut = anomaly * peak
-    if noise_floor:
-        # Residual noise after denoising: the anomaly must also stand out of the spread.
-        cut = max(cut, 3.0 * 1.4826 * float(np.median(np.abs(excess[reached]))))
-    zone = reached & (np.abs(excess) > cut)
+    zone = reached & (np.abs(excess) > (NOISY_ANOMALY if denoised else anomaly) * peak)
     zone[seeds] = True
+    if denoised:
+        zone = _connected_to(zone, seeds, adjacency)
     # The anomaly reaches about 2.8 sigma from the floor; grow it to width * sigma.
     for _ in range(int(np.ceil(max(width - 2.8, 0.0) * sigma))):
         zone |= reached & ((adjacency @ zone.astype(np.float64)) > 0)
     return zone
+
+
+def _connected_to(mask: np.ndarray, seeds: np.ndarray, adjacency: sp.csr_matrix) -> np.ndarray:
+    """The part of ``mask`` (which holds the seeds) connected to a seed through ``mask``."""
+    idx = np.flatnonzero(mask)
+    _, label = connected_components(adjacency[idx][:, idx], directed=False)
+    keep = np.zeros(mask.size, dtype=bool)
+    keep[idx[np.isin(label, label[np.searchsorted(idx, seeds)])]] = True
+    return keep
 
 
 def converged_fill(
@@ -801,7 +833,7 @@ def dentfair_frame(
     sign = 1 if kind[0] > 0 else -1
     free = np.zeros(m, dtype=bool)
     free[:nr] = dent_zone(ring[:nr], ks, region.region_adjacency, seeds, sign,
-                          options.zone_width, noise_floor=denoised)
+                          options.zone_width, denoised=denoised)
 
     # Step 6: anisotropic relaxation.
     if options.iterations > 0:

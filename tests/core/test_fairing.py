@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from dentfair_usd.core import synthetic
 from dentfair_usd.core.fairing import (
@@ -11,11 +12,15 @@ from dentfair_usd.core.fairing import (
     dent_zone,
     diffusion_tensors,
     explicit_fairing,
+    factor_spd,
     fem_triangles,
     solve_fairing,
 )
 from dentfair_usd.core.normals import vertex_normals
+from dentfair_usd.core.pipeline import remove_dents
 from dentfair_usd.core.topology import MeshTopology
+
+from .conftest import dented_cylinder
 
 
 def _sheet(triangles=False):
@@ -89,6 +94,19 @@ def _trench(order):
     k, mass = anisotropic_stiffness(d, tris, w, diffusion_tensors(t, np.ones(len(p)), n, 0.01))
     free = (np.abs(p[:, 0]) < 0.7) & (np.abs(p[:, 1]) < 0.9)
     return solve_fairing(k, mass, d, free, order), d, free
+
+
+def test_factor_spd_solves_a_biharmonic_system_like_a_dense_solve():
+    p, topo = _sheet(triangles=True)
+    tris, w = fem_triangles(topo)
+    k, mass = anisotropic_stiffness(p, tris, w, diffusion_tensors(
+        np.zeros_like(p), np.zeros(len(p)), vertex_normals(p, topo), 1.0))
+    free = (np.abs(p[:, 0]) < 0.7) & (np.abs(p[:, 1]) < 0.7)
+    a = (k[free] @ sp.diags(1.0 / mass) @ k)[:, free]
+    b = np.random.default_rng(0).normal(size=(int(free.sum()), 3))
+    x = factor_spd(a).solve(b)
+    np.testing.assert_allclose(x, np.linalg.solve(np.asarray(a.todense()), b), rtol=1e-8,
+                               atol=1e-10 * np.abs(x).max())
 
 
 @pytest.mark.parametrize("order", [1, 2])
@@ -247,3 +265,20 @@ def test_envelope_weight_is_the_paper_step_over_n_sweeps():
     assert w4[0] == 0.0 and w4[-1] == 1.0
     np.testing.assert_allclose(w4[2], 1 - 0.5**4)
     assert np.all(w4[1:-1] > e[1:-1])
+
+
+@pytest.mark.parametrize("triangles", [False, True])
+def test_noisy_dent_is_mostly_removed(triangles):
+    """Noise of 0.2 % of the size on a dented neck: the zone must still cover the dent.
+
+    With the earlier 3-MAD noise floor (which the dent's own flanks inflate) the zone covered
+    a third to a half of the dent and this ratio was 0.53 (quads) and 0.62 (triangles).
+    """
+    case = dented_cylinder(triangles=triangles)
+    noisy = case.dented + np.random.default_rng(1).normal(0.0, 0.007, case.dented.shape)
+    fixed = remove_dents(noisy, case.counts, case.indices, case.envelope)
+    n = vertex_normals(case.truth, case.topo)
+    depth = np.einsum("ij,ij->i", case.dented - case.truth, n)
+    dent = np.abs(depth) > 0.1 * np.abs(depth).max()
+    left = np.einsum("ij,ij->i", fixed - case.truth, n)[dent]
+    assert np.sqrt(np.mean(left**2)) < 0.48 * np.sqrt(np.mean(depth[dent] ** 2))

@@ -13,8 +13,12 @@ does not show here.
 
 Metrics are those of ``DESIGN.md`` pooled over all frames of a case (``core/metrics.py``);
 the ``input (D)`` row is the dented input itself (ratios 1 by definition, its angle deviation
-is the reference). Two extra columns: ``slide/edge``, the RMS over e>0 of the tangential part
-of P - T in mean edge lengths (the normal residual cannot see vertices sliding along the
+is the reference). The ``ideal x envelope`` row is the floor any envelope-respecting method
+faces: the truth blended in by the default envelope weight, ``P = D + w (T - D)`` (``w`` from
+``envelope_weight``); it is 0 on clean cases (D = T wherever e < 1) and well above 0 on noisy
+ones, whose noise also covers the envelope's falloff, where only part of any correction
+applies. Two extra columns: ``slide/edge``, the RMS over e>0 of the tangential part of P - T
+in mean edge lengths (the normal residual cannot see vertices sliding along the
 surface; the jitter can), and ``n-jitter``, the jitter ratio of the normal component
 ``(P - T) . n_T`` alone, which tells popping of the surface from vertices sliding along it.
 ``--per-frame`` adds each method's normal residual ratio frame by frame. ``ms/frame`` is the
@@ -53,6 +57,7 @@ if str(REPO) not in sys.path:  # run from a checkout without installing
 
 from dentfair_usd.core import cases as case_lib  # noqa: E402
 from dentfair_usd.core import metrics  # noqa: E402
+from dentfair_usd.core.fairing import envelope_weight  # noqa: E402
 from dentfair_usd.core.normals import vertex_normals  # noqa: E402
 from dentfair_usd.core.options import DentFairOptions  # noqa: E402
 from dentfair_usd.core.pipeline import DentFairer, remove_dents  # noqa: E402
@@ -61,6 +66,7 @@ from dentfair_usd.core.topology import MeshTopology  # noqa: E402
 CORE_METHODS = ("dentfair", "laplacian", "taubin")
 TRIMESH_METHODS = ("trimesh_laplacian", "trimesh_taubin", "trimesh_humphrey")
 ALL_METHODS = CORE_METHODS + TRIMESH_METHODS
+IDEAL = "ideal x envelope"  # the truth, applied through the envelope weight
 COLUMNS = (
     ("normal_residual_ratio", "normal res.", "{:.3f}"),
     ("max_ratio", "max ratio", "{:.3f}"),
@@ -163,7 +169,10 @@ def bench_case(case: case_lib.DentCase, methods: list[str]) -> dict:
     T, D, e, topo = case.truth, case.dented, case.envelope, case.topology
     ref = quality(D, T, D, e, topo)
     ref.update(method="input (D)", ms_per_frame=None)
-    rows = [ref]
+    weight = envelope_weight(e, DentFairOptions().envelope_sweeps)[None, :, None]
+    ideal = quality(D + weight * (T - D), T, D, e, topo)
+    ideal.update(method=IDEAL, ms_per_frame=None)
+    rows = [ref, ideal]
     for method in methods:
         row: dict = {"method": method}
         try:

@@ -188,6 +188,31 @@ def face_adjacency(topo: MeshTopology) -> sp.csr_matrix:
     return adj
 
 
+_RINGS: weakref.WeakKeyDictionary[MeshTopology, dict[int, sp.csr_matrix]] = (
+    weakref.WeakKeyDictionary()
+)
+
+
+def ring_matrix(topo: MeshTopology, rings: int) -> sp.csr_matrix:
+    """(N, N) CSR 0/1 matrix of the vertices within ``rings`` face-sharing steps (sorted rows).
+
+    Topology only, so it is built once per mesh and ring count and sliced for each call.
+    """
+    rings = max(int(rings), 1)
+    per_topo = _RINGS.setdefault(topo, {})
+    cached = per_topo.get(rings)
+    if cached is None:
+        adj = face_adjacency(topo)
+        cached = adj
+        for _ in range(rings - 1):
+            cached = cached @ adj
+            cached.data[:] = 1.0
+        cached = cached.tocsr()
+        cached.sort_indices()
+        per_topo[rings] = cached
+    return cached
+
+
 def ring_samples(
     topo: MeshTopology, vertices: np.ndarray, rings: int
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -200,14 +225,8 @@ def ring_samples(
     j : (S,) int64
         The sample vertex.
     """
-    vertices = np.asarray(vertices, dtype=np.int64)
-    adj = face_adjacency(topo)
-    sel = adj[vertices]
-    for _ in range(max(rings, 1) - 1):
-        sel = sel @ adj
-        sel.data[:] = 1.0
-    sel = sel.tocsr()
-    owner = np.repeat(np.arange(vertices.size, dtype=np.int64), np.diff(sel.indptr))
+    sel = ring_matrix(topo, rings)[np.asarray(vertices, dtype=np.int64)]
+    owner = np.repeat(np.arange(sel.shape[0], dtype=np.int64), np.diff(sel.indptr))
     return owner, sel.indices.astype(np.int64)
 
 
@@ -280,11 +299,9 @@ def _quadric_2x2(
     """
     owner, j = ring_samples(topo, vertices, rings)
     m = vertices.size
-    n = normals[vertices]
     d = points[j] - points[vertices][owner]
-    x = np.einsum("ij,ij->i", d, b1[owner])
-    y = np.einsum("ij,ij->i", d, b2[owner])
-    z = np.einsum("ij,ij->i", d, n[owner])
+    frame = np.stack([b1, b2, normals[vertices]], axis=1)  # rows b1, b2, n
+    x, y, z = np.einsum("skc,sc->ks", frame[owner], d)
     cnt = np.bincount(owner, minlength=m).astype(np.float64)
     rho = np.sqrt(np.bincount(owner, weights=x * x + y * y, minlength=m) / np.maximum(cnt, 1))
     rho = np.where(rho > 0, rho, 1.0)  # all samples coincide: any scale, the fit is flat

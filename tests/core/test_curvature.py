@@ -19,6 +19,7 @@ from dentfair_usd.core.curvature import (
     face_adjacency,
     fast_curvature,
     principal_curvatures,
+    ring_matrix,
     ring_samples,
     tangent_basis,
 )
@@ -346,3 +347,15 @@ def test_face_adjacency_adds_quad_diagonals():
     owner, j = ring_samples(topo, np.array([0, 5]), 2)
     assert sorted(j[owner == 0].tolist()) == [0, 1, 2, 4, 5, 6, 8, 9, 10]
     assert np.sum(owner == 1) == 16
+
+
+def test_ring_matrix_is_the_face_adjacency_power_and_cached():
+    p, c, i = synthetic.sheet(6, 6, triangles=True)
+    topo = MeshTopology(len(p), c, i)
+    two = ring_matrix(topo, 2)
+    assert ring_matrix(topo, 2) is two
+    adj = face_adjacency(topo)
+    expect = (adj @ adj).tocsr()
+    assert np.array_equal((two != 0).toarray(), (expect != 0).toarray())
+    assert np.all(two.data == 1.0)
+    assert np.array_equal(ring_matrix(topo, 1).toarray(), adj.toarray())

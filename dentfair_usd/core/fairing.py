@@ -44,6 +44,9 @@ __all__ = [
     "curvature_fill",
     "converged_fill",
     "fem_pattern",
+    "fill_scores",
+    "move_bound",
+    "pick_smoothest",
     "explicit_fairing",
     "blend",
     "dentfair_frame",
@@ -216,7 +219,7 @@ def anisotropic_stiffness(
     # grad(phi_k) = (n x e_k) / (2A), e_k the edge opposite vertex k.
     rot = np.stack([np.cross(nh, c - b), np.cross(nh, a - c), np.cross(nh, b - a)], axis=1)
     coef = np.divide(tri_weights, 2.0 * area2, out=np.zeros_like(area2), where=ok)
-    local = coef[:, None, None] * (rot @ d @ rot.transpose(0, 2, 1))  # (T, 3, 3)
+    local = coef[:, None, None] * np.einsum("tki,tij,tlj->tkl", rot, d, rot, optimize=True)
     if pattern is None:
         pattern = fem_pattern(triangles, m)
     indptr, indices, slot = pattern
@@ -525,6 +528,28 @@ def curvature_roughness(points: np.ndarray, topo: MeshTopology, free: np.ndarray
     return float(np.sum((mean[e[:, 0]] - mean[e[:, 1]]) ** 2))
 
 
+def fill_scores(
+    candidates: list[np.ndarray], points: np.ndarray, topo: MeshTopology, free: np.ndarray,
+    bound: float,
+) -> list[float]:
+    """:func:`curvature_roughness` of each candidate fill; ``inf`` for one that is not finite or
+    moves a free vertex further than ``bound`` from ``points`` (a diverging fill)."""
+    scores = []
+    for c in candidates:
+        move = np.abs(c[free] - points[free]).max() if free.any() else 0.0
+        ok = bool(np.all(np.isfinite(c))) and move <= bound
+        r = curvature_roughness(c, topo, free) if ok else np.inf
+        scores.append(r if np.isfinite(r) else np.inf)
+    return scores
+
+
+def move_bound(linear: list[np.ndarray], points: np.ndarray, free: np.ndarray) -> float:
+    """Twice the largest move of a free vertex in the linear (always stable) fills."""
+    return 2.0 * max(
+        (np.abs(c[free] - points[free]).max() if free.any() else 0.0) for c in linear
+    )
+
+
 def pick_smoothest(
     candidates: list[np.ndarray], points: np.ndarray, topo: MeshTopology, free: np.ndarray
 ) -> np.ndarray:
@@ -534,14 +559,8 @@ def pick_smoothest(
     moves any vertex further than twice their largest move, or is not finite, is dropped, so
     a diverging fixed-point fill can never be chosen.
     """
-    move = [np.abs(c[free] - points[free]).max() if free.any() else 0.0 for c in candidates]
-    bound = 2.0 * max(move[:2])
-    scores = []
-    for c, mv in zip(candidates, move, strict=True):
-        ok = bool(np.all(np.isfinite(c))) and mv <= bound
-        r = curvature_roughness(c, topo, free) if ok else np.inf
-        scores.append(r if np.isfinite(r) else np.inf)
-    return candidates[int(np.argmin(scores))]
+    bound = move_bound(candidates[:2], points, free)
+    return candidates[int(np.argmin(fill_scores(candidates, points, topo, free, bound)))]
 
 
 def envelope_weight(envelope: np.ndarray, sweeps: int) -> np.ndarray:
@@ -737,9 +756,18 @@ def converged_fill(
     candidates = [
         solve_fairing(stiff, mass, points, free, 2),
         solve_fairing(k_iso, m_iso, points, free, 2),
-        curvature_fill(k_iso, m_iso, points, free, sub, iso, tris, tri_w, pattern=pat),
     ]
-    return pick_smoothest(candidates, reference, sub, free)
+    bound = move_bound(candidates, reference, free)
+    scores = fill_scores(candidates, reference, sub, free, bound)
+    if scores[1] < scores[0]:
+        # The curvature fill refines the isotropic one (it keeps a constant curvature where the
+        # biharmonic sags). Where the anisotropic fill beats the isotropic one it never won on
+        # the quality benchmark's cases (it costs ~40 % of a frame), so it is tried only here.
+        candidates.append(
+            curvature_fill(k_iso, m_iso, points, free, sub, iso, tris, tri_w, pattern=pat)
+        )
+        scores += fill_scores(candidates[2:], reference, sub, free, bound)
+    return candidates[int(np.argmin(scores))]
 
 
 def dentfair_frame(

@@ -282,3 +282,26 @@ def test_noisy_dent_is_mostly_removed(triangles):
     dent = np.abs(depth) > 0.1 * np.abs(depth).max()
     left = np.einsum("ij,ij->i", fixed - case.truth, n)[dent]
     assert np.sqrt(np.mean(left**2)) < 0.48 * np.sqrt(np.mean(depth[dent] ** 2))
+
+
+def test_auto_fill_builds_the_curvature_fill_only_when_the_isotropic_fill_wins(neck, monkeypatch):
+    import dentfair_usd.core.fairing as fairing
+
+    calls = []
+    real = fairing.curvature_fill
+    monkeypatch.setattr(fairing, "curvature_fill", lambda *a, **k: calls.append(1) or real(*a, **k))
+    scores = []
+    real_scores = fairing.fill_scores
+    monkeypatch.setattr(fairing, "fill_scores",
+                        lambda *a, **k: scores.append(real_scores(*a, **k)) or scores[-1])
+    remove_dents(neck.dented, neck.counts, neck.indices, neck.envelope)
+    # A neck: the anisotropic fill is the smoother one, so no curvature fill is built.
+    assert scores[0][0] < scores[0][1]
+    assert calls == []
+    # Forcing the isotropic fill to look smoother brings the curvature fill in.
+    def iso_wins(candidates, *args, **kwargs):
+        return [1.0, 0.0] if len(candidates) == 2 else [0.5]
+
+    monkeypatch.setattr(fairing, "fill_scores", iso_wins)
+    remove_dents(neck.dented, neck.counts, neck.indices, neck.envelope)
+    assert calls == [1]

@@ -612,6 +612,9 @@ NOISY_MIN_COMPONENT = 12
 # then covers the dent (it covered 32-56 % of it with the previous 3-MAD noise floor, which the
 # dent's own flanks inflate), and the residual drops on all of them; 0.2 and 0.4-0.7 do worse.
 NOISY_ANOMALY = 0.3
+# ... and the curvature the zone is read from is averaged over 4 more rings, so residual noise
+# does not break the anomaly up (residual -3 to -17 % on the noisy cases, 3 frames each).
+NOISY_ZONE_SMOOTHING = 4
 
 
 def noise_level(points: np.ndarray, topo: MeshTopology, normals: np.ndarray, n_rows: int) -> float:
@@ -857,7 +860,8 @@ def dentfair_frame(
     coherence = np.abs(field)
 
     # The unknowns: the dent's zone inside the region.
-    ks = graph_average(k, region.region_adjacency, options.curvature_smoothing)
+    ks = graph_average(k, region.region_adjacency,
+                       options.curvature_smoothing + (NOISY_ZONE_SMOOTHING if denoised else 0))
     sign = 1 if kind[0] > 0 else -1
     free = np.zeros(m, dtype=bool)
     free[:nr] = dent_zone(ring[:nr], ks, region.region_adjacency, seeds, sign,

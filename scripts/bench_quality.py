@@ -29,7 +29,7 @@ Usage::
 
     python scripts/bench_quality.py                       # every case, every method
     python scripts/bench_quality.py --cases 'neck*' --methods dentfair laplacian
-    python scripts/bench_quality.py --markdown --json bench.json
+    python scripts/bench_quality.py --markdown --json bench.json  # + the README's two tables
     python scripts/bench_quality.py --stages              # also sample_stages/NAME.usda
     python scripts/bench_quality.py --no-cases --stages   # only the stages
 
@@ -386,6 +386,43 @@ def markdown_table(results: list[dict], stages: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def summary_table(results: list[dict], stages: list[dict]) -> str:
+    """One line per case: dentfair against the floor and the best other method (README table).
+
+    dentfair's normal residual ratio is in bold where it is the lowest of all methods.
+    """
+    head = ["case", "dentfair normal res.", "ideal x envelope", "best other method (normal res.)",
+            "dentfair max ratio", "outside change", "angle dev. input → dentfair (deg)",
+            "dentfair jitter", "dentfair ms/frame"]
+    lines = ["| " + " | ".join(head) + " |",
+             "|---|---:|---:|---|---:|---:|---|---:|---:|"]
+    blocks = [(r["case"], r["rows"]) for r in results]
+    blocks += [(st["stage"], st["rows"]) for st in stages if st["rows"]]
+    for name, rows in blocks:
+        by = {r["method"]: r for r in rows}
+        ours = by.get("dentfair")
+        if ours is None or "error" in ours:
+            continue
+        others = [r for r in rows if r["method"] not in ("input (D)", IDEAL, "dentfair")
+                  and "error" not in r]
+        best = min(others, key=lambda r: r["normal_residual_ratio"], default=None)
+        res = _fmt(ours["normal_residual_ratio"], "{:.3f}")
+        if best is None or ours["normal_residual_ratio"] < best["normal_residual_ratio"]:
+            res = f"**{res}**"
+        ideal = by.get(IDEAL)
+        cells = [
+            name, res,
+            _fmt(ideal["normal_residual_ratio"], "{:.3f}") if ideal else "–",
+            f"{best['method']} ({best['normal_residual_ratio']:.3f})" if best else "–",
+            _fmt(ours["max_ratio"], "{:.3f}"), _fmt(ours["outside_change"], "{:.3g}"),
+            f"{by['input (D)']['angle_deviation_deg']:.2f} → {ours['angle_deviation_deg']:.2f}",
+            _fmt(ours.get("temporal_jitter_ratio"), "{:.2f}"),
+            _fmt(ours.get("ms_per_frame"), "{:.0f}"),
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def _jsonable(obj):  # noqa: ANN001, ANN202
     if isinstance(obj, dict):
         return {k: _jsonable(v) for k, v in obj.items()}
@@ -450,6 +487,7 @@ def main(argv: list[str] | None = None) -> int:
                   if st["rows"] else f"{title}\n{st.get('note', '')}", flush=True)
 
     if args.markdown:
+        print("\n" + summary_table(results, stages))
         print("\n" + markdown_table(results, stages))
     if args.json:
         payload = {"cases": results, "stages": stages, "numpy": np.__version__,

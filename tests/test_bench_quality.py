@@ -1,0 +1,60 @@
+"""scripts/bench_quality.py: the ideal-envelope floor and the README summary table."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "bench_quality.py"
+
+
+@pytest.fixture(scope="module")
+def bench():
+    spec = importlib.util.spec_from_file_location("bench_quality", SCRIPT)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    try:
+        spec.loader.exec_module(mod)
+        yield mod
+    finally:
+        sys.modules.pop(spec.name, None)
+
+
+def test_ideal_row_is_zero_on_clean_and_positive_on_noisy_cases(bench):
+    from dentfair_usd.core import cases
+
+    for name, clean in (("ridge_quad", True), ("ridge_quad_noisy", False)):
+        case = cases.make_case(name)
+        res = bench.bench_case(case, [])
+        ideal = next(r for r in res["rows"] if r["method"] == bench.IDEAL)
+        if clean:
+            assert ideal["normal_residual_ratio"] == 0.0
+        else:
+            # Noise in the envelope's falloff: only part of it can be taken out there.
+            assert 0.1 < ideal["normal_residual_ratio"] < 0.5
+        assert ideal["outside_change"] == 0.0
+
+
+def _row(method, res, **extra):
+    base = dict(method=method, normal_residual_ratio=res, max_ratio=res, outside_change=0.0,
+                angle_deviation_deg=1.0, temporal_jitter_ratio=0.5, ms_per_frame=10.0)
+    return {**base, **extra}
+
+
+def test_summary_table_bolds_dentfair_only_where_it_is_lowest(bench):
+    results = [
+        {"case": "won", "rows": [_row("input (D)", 1.0), _row(bench.IDEAL, 0.0),
+                                 _row("dentfair", 0.05), _row("laplacian", 0.8)]},
+        {"case": "lost", "rows": [_row("input (D)", 1.0), _row(bench.IDEAL, 0.2),
+                                  _row("dentfair", 0.9), _row("laplacian", 0.7)]},
+    ]
+    lines = bench.summary_table(results, []).splitlines()
+    assert len(lines) == 4
+    won, lost = lines[2].split(" | "), lines[3].split(" | ")
+    assert won[1] == "**0.050**" and won[2] == "0.000" and won[3] == "laplacian (0.800)"
+    assert lost[1] == "0.900" and lost[2] == "0.200" and lost[3] == "laplacian (0.700)"
+    assert np.isclose(float(lost[4]), 0.9)

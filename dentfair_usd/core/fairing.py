@@ -45,7 +45,6 @@ __all__ = [
     "converged_fill",
     "fem_pattern",
     "fill_scores",
-    "operator_roughness",
     "move_bound",
     "pick_smoothest",
     "explicit_fairing",
@@ -529,44 +528,6 @@ def curvature_roughness(points: np.ndarray, topo: MeshTopology, free: np.ndarray
     return float(np.sum((mean[e[:, 0]] - mean[e[:, 1]]) ** 2))
 
 
-def operator_roughness(
-    points: np.ndarray, stiffness: sp.csr_matrix, mass: np.ndarray, topo: MeshTopology,
-    free: np.ndarray, n_rows: int,
-) -> float:
-    """A quick :func:`curvature_roughness`: the mean curvature read off an FEM Laplacian.
-
-    ``H = (-M^-1 K x) . n(x) / 2`` with ``K, M`` the isotropic stiffness and mass of the
-    candidate ``x`` itself (one assembly and one sparse product instead of a quadric fit per
-    vertex; the input's operator is not enough, its metric is bent by the dent), summed like
-    :func:`curvature_roughness` over the edges touching the free vertices whose both ends
-    have complete operator rows (the first ``n_rows``). On the quality cases it ranked the
-    anisotropic against the isotropic biharmonic fill as the quadric fit did on 274 of 275
-    frames (the other a tie: both fills exact). It is no judge of the curvature fill: on the
-    quad sphere it preferred the isotropic fill on some frames, at 10x the residual.
-
-    Parameters
-    ----------
-    points : (M, 3) float
-        A candidate fill.
-    stiffness : (M, M) sparse
-    mass : (M,) float
-    topo : MeshTopology
-    free : (M,) bool
-    n_rows : int
-
-    Returns
-    -------
-    float, in 1/length^2
-    """
-    inv = np.divide(1.0, mass, out=np.zeros_like(mass), where=mass > 0)
-    lap = -(stiffness @ points) * inv[:, None]
-    h = 0.5 * np.einsum("ij,ij->i", lap, vertex_normals(points, topo))
-    e = topo.edges
-    use = (free[e[:, 0]] | free[e[:, 1]]) & (e[:, 0] < n_rows) & (e[:, 1] < n_rows)
-    e = e[use]
-    return float(np.sum((h[e[:, 0]] - h[e[:, 1]]) ** 2))
-
-
 def fill_scores(
     candidates: list[np.ndarray], points: np.ndarray, topo: MeshTopology, free: np.ndarray,
     bound: float,
@@ -795,20 +756,21 @@ def converged_fill(
         return solve_fairing(stiff, mass, points, free, 1 if fill == "chord" else 2)
     iso = diffusion_tensors(np.zeros_like(normals), np.zeros(len(points)), normals, 1.0)
     k_iso, m_iso = anisotropic_stiffness(points, tris, tri_w, iso, pat)
-    aniso_fill = solve_fairing(stiff, mass, points, free, 2)
-    iso_fill = solve_fairing(k_iso, m_iso, points, free, 2)
-    quick = [operator_roughness(c, *anisotropic_stiffness(c, tris, tri_w, iso, pat), sub, free,
-                                region.n_domain) for c in (aniso_fill, iso_fill)]
-    if quick[0] <= quick[1]:
-        return aniso_fill
-    # The isotropic fill is the smoother: the curvature fill refines it (it keeps a constant
-    # curvature where the biharmonic sags), and the quadric fit judges the two. Where the
-    # anisotropic fill wins, the curvature fill never won on the quality cases.
-    bound = move_bound([aniso_fill, iso_fill], reference, free)
     candidates = [
-        iso_fill, curvature_fill(k_iso, m_iso, points, free, sub, iso, tris, tri_w, pattern=pat)
+        solve_fairing(stiff, mass, points, free, 2),
+        solve_fairing(k_iso, m_iso, points, free, 2),
     ]
-    return candidates[int(np.argmin(fill_scores(candidates, reference, sub, free, bound)))]
+    bound = move_bound(candidates, reference, free)
+    scores = fill_scores(candidates, reference, sub, free, bound)
+    if scores[1] < scores[0]:
+        # The curvature fill refines the isotropic one (it keeps a constant curvature where the
+        # biharmonic sags). Where the anisotropic fill beats the isotropic one it never won on
+        # the quality benchmark's cases (it costs ~40 % of a frame), so it is tried only here.
+        candidates.append(
+            curvature_fill(k_iso, m_iso, points, free, sub, iso, tris, tri_w, pattern=pat)
+        )
+        scores += fill_scores(candidates[2:], reference, sub, free, bound)
+    return candidates[int(np.argmin(scores))]
 
 
 def dentfair_frame(

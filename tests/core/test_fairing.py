@@ -290,35 +290,18 @@ def test_auto_fill_builds_the_curvature_fill_only_when_the_isotropic_fill_wins(n
     calls = []
     real = fairing.curvature_fill
     monkeypatch.setattr(fairing, "curvature_fill", lambda *a, **k: calls.append(1) or real(*a, **k))
-    quick = []
-    real_quick = fairing.operator_roughness
-    monkeypatch.setattr(fairing, "operator_roughness",
-                        lambda *a, **k: quick.append(real_quick(*a, **k)) or quick[-1])
+    scores = []
+    real_scores = fairing.fill_scores
+    monkeypatch.setattr(fairing, "fill_scores",
+                        lambda *a, **k: scores.append(real_scores(*a, **k)) or scores[-1])
     remove_dents(neck.dented, neck.counts, neck.indices, neck.envelope)
     # A neck: the anisotropic fill is the smoother one, so no curvature fill is built.
-    assert len(quick) == 2 and quick[0] < quick[1]
+    assert scores[0][0] < scores[0][1]
     assert calls == []
     # Forcing the isotropic fill to look smoother brings the curvature fill in.
-    ranks = iter([1.0, 0.0])
-    monkeypatch.setattr(fairing, "operator_roughness", lambda *a, **k: next(ranks))
+    def iso_wins(candidates, *args, **kwargs):
+        return [1.0, 0.0] if len(candidates) == 2 else [0.5]
+
+    monkeypatch.setattr(fairing, "fill_scores", iso_wins)
     remove_dents(neck.dented, neck.counts, neck.indices, neck.envelope)
     assert calls == [1]
-
-
-def test_operator_roughness_is_zero_on_a_plane_and_grows_with_a_bump():
-    from dentfair_usd.core.fairing import operator_roughness
-
-    p, topo = _sheet(triangles=True)
-    tris, w = fem_triangles(topo)
-    iso = diffusion_tensors(np.zeros_like(p), np.zeros(len(p)), vertex_normals(p, topo), 1.0)
-    k, mass = anisotropic_stiffness(p, tris, w, iso)
-    r = np.linalg.norm(p[:, :2], axis=1)
-    free = r < 0.5  # well inside: its edges never reach the border rows
-    flat = operator_roughness(p, k, mass, topo, free, len(p))
-    assert flat < 1e-20
-    bumps = []
-    for height in (0.01, 0.02):
-        b = p.copy()
-        b[:, 2] += height * np.exp(-0.5 * (r / 0.2) ** 2)
-        bumps.append(operator_roughness(b, k, mass, topo, free, len(p)))
-    assert bumps[0] > 0 and 3.5 < bumps[1] / bumps[0] < 4.5  # quadratic in the curvature

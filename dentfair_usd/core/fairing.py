@@ -256,9 +256,10 @@ def factor_spd(matrix: sp.spmatrix) -> spla.SuperLU:
     """Sparse LU of a symmetric positive definite matrix, without pivoting.
 
     SuperLU in symmetric mode: minimum degree on ``A + A^T`` and the diagonal as pivots (an SPD
-    matrix needs no pivoting). Measured on the speed benchmark's 7.9k-vertex zone: the order-2
-    system factors in 65 ms against 101 ms with MMD on ``A^T A`` and partial pivoting (the
-    previous choice), with 16 % less fill; COLAMD is 2-5x slower.
+    matrix needs no pivoting). Measured on the speed benchmark's 7.9k-vertex zone (best of 3,
+    three runs): the order-2 system factors in 37-65 ms against 57-101 ms with MMD on
+    ``A^T A`` and partial pivoting (the previous choice), with 16 % less fill; COLAMD is 2-5x
+    slower.
 
     Parameters
     ----------
@@ -608,9 +609,10 @@ NOISE_THRESHOLD = 0.05
 DENOISE_ITERATIONS = 30
 NOISY_MIN_COMPONENT = 12
 # On a denoised surface the dent's anomaly is cut at 0.3 of the seeds' excess (0.1 when clean)
-# and kept where connected to the seeds. Measured on the noisy cases (3 frames each): the zone
-# then covers the dent (it covered 32-56 % of it with the previous 3-MAD noise floor, which the
-# dent's own flanks inflate), and the residual drops on all of them; 0.2 and 0.4-0.7 do worse.
+# and kept where connected to the seeds. Measured on the noisy cases (3 frames each): the
+# residual drops on all of them, and the zone covers 52-72 % of the dent on the noisy neck and
+# quad sphere, up from 32-56 % with the previous 3-MAD noise floor (which the dent's own flanks
+# inflate). Cuts of 0.1-0.2 and 0.5-0.7 did worse on all of them, 0.4 on all but one.
 NOISY_ANOMALY = 0.3
 # ... and the curvature the zone is read from is averaged over 4 more rings, so residual noise
 # does not break the anomaly up (residual -3 to -17 % on the noisy cases, 3 frames each).

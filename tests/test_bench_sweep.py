@@ -1,0 +1,44 @@
+"""scripts/bench_sweep.py: the generated family of cases and the scoring of one."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "bench_sweep.py"
+
+
+@pytest.fixture(scope="module")
+def bench():
+    spec = importlib.util.spec_from_file_location("bench_sweep", SCRIPT)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    try:
+        spec.loader.exec_module(mod)
+        yield mod
+    finally:
+        sys.modules.pop(spec.name, None)
+
+
+def test_sweep_has_every_case_once_and_noise_only_where_painted(bench):
+    names = [name for name, _ in bench.sweep(only="sheet", noisy=True)]
+    assert len(names) == 32 and len(set(names)) == 32
+    cases = dict(bench.sweep(only="sheet", noisy=True))
+    clean, noisy = cases["sheet d0.03 s0.06 a0.0 quad"], cases["sheet d0.03 s0.06 a0.0 quad noisy"]
+    painted = clean["envelope"] > 0
+    assert np.array_equal(noisy["dented"][~painted], clean["dented"][~painted])
+    noise = noisy["dented"][painted] - clean["dented"][painted]
+    assert np.sqrt(np.mean(noise**2)) == pytest.approx(bench.NOISE, rel=0.05)
+    assert sum(1 for _ in bench.sweep(only="neck")) == 48
+
+
+def test_score_of_a_bent_neck(bench):
+    case = bench.neck(triangles=True, kappa=0.4, depth=0.12, sigma=0.12, z0=1.0)
+    r = bench.score(case)
+    # The Gaussian's far tail reaches the falloff, so even the truth misses a trace there.
+    assert r["ideal"] < 1e-4 and r["outside"] == 0.0
+    assert r["dentfair"] < 0.1 < r["taubin"] < r["laplacian"]

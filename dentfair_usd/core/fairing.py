@@ -323,6 +323,7 @@ def curvature_fill(
     metric_passes: int = 2,
     smooth_rings: int = 0,
     pattern: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    mean_curvature: np.ndarray | None = None,
 ) -> np.ndarray:
     """Fill the dent to the surrounding *curvature*: a rest-curvature anisotropic fairing.
 
@@ -357,6 +358,12 @@ def curvature_fill(
         Rings of averaging of the boundary samples over the fixed vertices.
     pattern : optional
         :func:`fem_pattern` of ``triangles``.
+    mean_curvature : (M,) float, optional
+        ``(k1 + k2) / 2`` from another estimator, to carry as ``eta`` instead of the operator's
+        own pointwise value wherever it is not NaN (only fixed vertices coupled to free ones
+        matter). For trace-1 isotropic tensors the operator is half the Laplace-Beltrami, so
+        its ``eta`` is this mean curvature. Linear FEM's pointwise value is exact for the
+        operator on quad grids but carries a vertex pattern on alternating-diagonal triangles.
 
     Returns
     -------
@@ -368,6 +375,9 @@ def curvature_fill(
     n0 = vertex_normals(points, topo)
     eta = np.einsum("ij,ij->i", lap, n0)
     values = np.concatenate([eta[:, None], lap - eta[:, None] * n0], axis=1)
+    if mean_curvature is not None:
+        known = ~np.isnan(mean_curvature)
+        values[known, 0] = mean_curvature[known]
     # Linear FEM's pointwise Laplacian carries a mesh pattern on irregular or diagonally split
     # triangles; averaging it over the fixed vertices keeps the boundary samples unbiased.
     weight = fixed.astype(np.float64)
@@ -767,10 +777,20 @@ def converged_fill(
     if scores[1] < scores[0]:
         # The curvature fill refines the isotropic one (it keeps a constant curvature where the
         # biharmonic sags). Where the anisotropic fill beats the isotropic one it never won on
-        # the quality benchmark's cases (it costs ~40 % of a frame), so it is tried only here.
-        candidates.append(
-            curvature_fill(k_iso, m_iso, points, free, sub, iso, tris, tri_w, pattern=pat)
-        )
+        # the quality benchmark's cases (it costs ~40 % of a frame), so it is tried only here,
+        # twice: carrying the operator's own curvature (exact for it on quad grids) and the
+        # quadric fit's (free of linear FEM's vertex pattern on alternating diagonals: 0.13
+        # instead of 3.9 on the triangulated sphere, where the quadric one wins).
+        coupled = np.flatnonzero(np.asarray(abs(k_iso[free]).sum(axis=0)).ravel() > 0)
+        coupled = coupled[~free[coupled]]
+        k1, k2, _, _ = principal_curvatures(points, sub, normals, coupled)
+        fitted = np.full(len(points), np.nan)
+        fitted[coupled] = 0.5 * (k1 + k2)
+        candidates += [
+            curvature_fill(k_iso, m_iso, points, free, sub, iso, tris, tri_w, pattern=pat),
+            curvature_fill(k_iso, m_iso, points, free, sub, iso, tris, tri_w, pattern=pat,
+                           mean_curvature=fitted),
+        ]
         scores += fill_scores(candidates[2:], reference, sub, free, bound)
     return candidates[int(np.argmin(scores))]
 

@@ -56,9 +56,10 @@ class DentFairOptions:
         surrounding curvature across the dent (exact on spheres; isotropic operator
         recommended, it can diverge with a strongly anisotropic one). ``"chord"``: eq. 3 run to
         convergence, a straight chord across the dent (the paper's fixed point). ``"auto"``
-        (default): computes the anisotropic and isotropic biharmonic fills, and the isotropic
-        curvature fill when the isotropic fill is the smoother of the two, and keeps the one
-        whose mean curvature varies least over the fill.
+        (default): computes the anisotropic and isotropic biharmonic fills, and when the
+        isotropic one is the smoother of the two also two isotropic curvature fills (carrying
+        the operator's own curvature and the quadric fit's), and keeps the one whose mean
+        curvature varies least over the fill.
     envelope_sweeps : int >= 1
         In the converged fast path, the envelope acts as eq. 3's step over this many sweeps:
         a vertex gets ``1 - (1 - e)^n`` of the correction (1: exactly ``e``).

@@ -298,10 +298,40 @@ def test_auto_fill_builds_the_curvature_fill_only_when_the_isotropic_fill_wins(n
     # A neck: the anisotropic fill is the smoother one, so no curvature fill is built.
     assert scores[0][0] < scores[0][1]
     assert calls == []
-    # Forcing the isotropic fill to look smoother brings the curvature fill in.
-    def iso_wins(candidates, *args, **kwargs):
-        return [1.0, 0.0] if len(candidates) == 2 else [0.5]
-
-    monkeypatch.setattr(fairing, "fill_scores", iso_wins)
+    # Forcing the isotropic fill to look smoother brings both curvature fills in (the
+    # operator's own curvature and the quadric fit's).
+    answers = iter([[1.0, 0.0], [0.5, 0.6]])
+    monkeypatch.setattr(fairing, "fill_scores", lambda *a, **k: next(answers))
     remove_dents(neck.dented, neck.counts, neck.indices, neck.envelope)
-    assert calls == [1]
+    assert calls == [1, 1]
+
+
+@pytest.mark.parametrize("triangles", [False, True])
+def test_curvature_fill_keeps_a_sphere_with_either_curvature(triangles):
+    """The fill of an undisturbed cap must give the sphere back. With quads split both ways the
+    operator's own curvature is exact; with alternating diagonals it has a vertex pattern that
+    the fill carries in, and the quadric fit's mean curvature does better."""
+    from dentfair_usd.core.curvature import principal_curvatures
+    from dentfair_usd.core.fairing import curvature_fill
+
+    p, c, i = synthetic.sphere(24, 48, 1.0, triangles=triangles)
+    topo = MeshTopology(len(p), c, i)
+    n = vertex_normals(p, topo)
+    lat, lon = np.arcsin(np.clip(p[:, 2], -1, 1)), np.arctan2(p[:, 1], p[:, 0])
+    free = np.hypot(lat, lon * np.cos(lat)) < 0.4
+    tris, w = fem_triangles(topo)
+    iso = diffusion_tensors(np.zeros_like(p), np.zeros(len(p)), n, 1.0)
+    k, mass = anisotropic_stiffness(p, tris, w, iso)
+    coupled = np.flatnonzero(np.asarray(abs(k[free]).sum(axis=0)).ravel() > 0)
+    coupled = coupled[~free[coupled]]
+    fitted = np.full(len(p), np.nan)
+    k1, k2, _, _ = principal_curvatures(p, topo, n, coupled)
+    fitted[coupled] = 0.5 * (k1 + k2)
+    err = {}
+    for name, mc in (("own", None), ("fitted", fitted)):
+        x = curvature_fill(k, mass, p, free, topo, iso, tris, w, mean_curvature=mc)
+        err[name] = np.abs(np.linalg.norm(x[free], axis=1) - 1.0).max()
+    if triangles:
+        assert err["fitted"] < 0.5 * err["own"] and err["fitted"] < 0.01
+    else:
+        assert err["own"] < 1e-4 and err["fitted"] < 0.01

@@ -19,6 +19,11 @@ Metrics, medians over all vertices, truth from the analytic torus at each vertex
 * ``ms/10k``: wall time of one full-mesh call per 10,000 vertices (best of 3, normals given);
   ``ms/1k seeds``: one call for 1000 scattered vertices (how the pipeline calls it).
 
+The last row is the curvature dentfair itself works with: on a surface whose noise level
+(``core.fairing.noise_level``) exceeds the threshold it fits on a copy smoothed by the
+pipeline's Taubin sweeps, on a clean one it is the default fit; its times are on the clean
+grid (the noise check included, no smoothing).
+
 A second table measures the pipeline's real use: the k1 direction at the valley seeds of
 elongated dents on quad, triangle and irregular sheets, against the height field's analytic
 curvature.
@@ -39,7 +44,9 @@ import numpy as np
 from scipy.spatial import Delaunay
 
 from dentfair_usd.core.curvature import principal_curvatures
+from dentfair_usd.core.fairing import DENOISE_ITERATIONS, NOISE_THRESHOLD, noise_level
 from dentfair_usd.core.normals import vertex_normals
+from dentfair_usd.core.smoothing import taubin_smooth
 from dentfair_usd.core.synthetic import height_field_curvature, torus
 from dentfair_usd.core.topology import MeshTopology
 
@@ -161,7 +168,22 @@ METHODS = {
     "quadric 2 rings + smooth 2 (dirs)": {"method": "quadric", "rings": 2, "smooth_rings": 2},
     "quadric 2 rings + smooth 1 (values too)": {
         "method": "quadric", "rings": 2, "smooth_rings": 1, "smooth_values": True},
+    "**dentfair's curvature: the default, after denoising when noise is detected**": {
+        "method": "quadric", "rings": 2, "pipeline": True},
 }
+
+
+def estimate(
+    pts: np.ndarray, topo: MeshTopology, nrm: np.ndarray, vertices: np.ndarray | None = None,
+    pipeline: bool = False, **kw,
+) -> tuple[np.ndarray, ...]:
+    """``principal_curvatures``; with ``pipeline``, first what ``dentfair_frame`` does to a
+    surface: when its noise level exceeds ``NOISE_THRESHOLD``, fit on a copy smoothed by
+    ``DENOISE_ITERATIONS`` Taubin sweeps (on clean meshes it is the plain default)."""
+    if pipeline and noise_level(pts, topo, nrm, len(pts)) > NOISE_THRESHOLD:
+        pts = taubin_smooth(pts, topo, np.ones(len(pts)), DENOISE_ITERATIONS)
+        nrm = vertex_normals(pts, topo)
+    return principal_curvatures(pts, topo, nrm, vertices=vertices, **kw)
 
 
 def torus_table(all_cases: bool, repeat: int) -> None:
@@ -185,7 +207,7 @@ def torus_table(all_cases: bool, repeat: int) -> None:
     for label, kw in METHODS.items():
         cells = []
         for name, (pts, topo, nrm, truth) in prepared.items():
-            k1, k2, d1, d2 = principal_curvatures(pts, topo, nrm, **kw)
+            k1, k2, d1, d2 = estimate(pts, topo, nrm, **kw)
             if not np.all(np.isfinite(np.concatenate([k1, k2, d1.ravel(), d2.ravel()]))):
                 print(f"non-finite output: {label} on {name}", file=sys.stderr)
             a, emax, emin = evaluate(k1, k2, d1, d2, truth)
@@ -194,14 +216,14 @@ def torus_table(all_cases: bool, repeat: int) -> None:
         best = np.inf
         for _ in range(repeat):
             t0 = time.perf_counter()
-            principal_curvatures(pts, topo, nrm, **kw)
+            estimate(pts, topo, nrm, **kw)
             best = min(best, time.perf_counter() - t0)
         cells.append(f"{1e3 * best * 1e4 / len(pts):.0f}")
         seeds = np.random.default_rng(0).choice(len(pts), 1000, replace=False)
         best = np.inf
         for _ in range(repeat):
             t0 = time.perf_counter()
-            principal_curvatures(pts, topo, nrm, vertices=seeds, **kw)
+            estimate(pts, topo, nrm, vertices=seeds, **kw)
             best = min(best, time.perf_counter() - t0)
         cells.append(f"{1e3 * best:.1f}")
         print(f"| {label} | " + " | ".join(cells) + " |")
@@ -230,7 +252,7 @@ def dent_table(n_seeds: int = 20) -> None:
         for mesh in meshes:
             ang, ek = [], []
             for p, topo, nrm, seeds, (tk1, _, td1) in data[mesh]:
-                k1, _, d1, _ = principal_curvatures(p, topo, nrm, vertices=seeds, **kw)
+                k1, _, d1, _ = estimate(p, topo, nrm, vertices=seeds, **kw)
                 cos = np.abs(np.einsum("ij,ij->i", d1, td1[seeds]))
                 ang.append(np.degrees(np.arccos(np.clip(cos, 0.0, 1.0))))
                 ek.append(np.abs(k1 - tk1[seeds]) / np.abs(tk1[seeds]))

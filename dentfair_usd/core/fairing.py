@@ -45,6 +45,7 @@ __all__ = [
     "converged_fill",
     "fem_pattern",
     "fill_scores",
+    "cotan_average",
     "move_bound",
     "pick_smoothest",
     "explicit_fairing",
@@ -629,6 +630,34 @@ NOISY_ANOMALY = 0.3
 NOISY_ZONE_SMOOTHING = 4
 
 
+def cotan_average(points: np.ndarray, region: Region, normals: np.ndarray) -> sp.csr_matrix:
+    """Row-normalised positive cotangent weights of the region's FEM triangles.
+
+    The off-diagonal of the isotropic stiffness, negatives dropped, each row scaled to sum 1:
+    an average over the umbrella that, unlike the uniform one, is exact for the coordinates of
+    a flat grid of rectangles or right triangles (their diagonals get weight 0), so smoothing
+    with it does not slide vertices along such a surface.
+
+    Parameters
+    ----------
+    points, normals : (M, 3) float
+    region : Region
+
+    Returns
+    -------
+    (M, M) CSR, rows summing to 1 (0 for a vertex without positive weights)
+    """
+    iso = diffusion_tensors(np.zeros_like(points), np.zeros(len(points)), normals, 1.0)
+    k, _ = anisotropic_stiffness(points, region.fem_triangles, region.fem_weights, iso,
+                                 region.fem_pattern)
+    w = (-k).tocsr()
+    w.setdiag(0.0)
+    w.data = np.maximum(w.data, 0.0)
+    w.eliminate_zeros()
+    total = np.asarray(w.sum(axis=1)).ravel()
+    return (sp.diags(np.divide(1.0, total, out=np.zeros_like(total), where=total > 0)) @ w).tocsr()
+
+
 def noise_level(points: np.ndarray, topo: MeshTopology, normals: np.ndarray, n_rows: int) -> float:
     """Robust high-frequency roughness of a surface, in edge lengths.
 
@@ -829,13 +858,20 @@ def dentfair_frame(
     e = envelope[region.vertices]
     p = p_in
     normals = vertex_normals(p, sub, left_handed=left_handed)
+    slide = np.zeros_like(p_in)  # the tangential part of the denoising, added to the result
     if options.denoise == "auto" and noise_level(p, sub, normals, nr) > NOISE_THRESHOLD:
         # Scanner-like noise hides the valley and makes every curvature estimate random: work
         # on a denoised copy of the painted region (the envelope still scales the result).
         mask = np.zeros(m)
         mask[:nr] = 1.0
         p = taubin_smooth(p_in, sub, mask, DENOISE_ITERATIONS)
+        # The noise is tangential too, but the umbrella's tangential pull drifts on irregular
+        # and alternating-diagonal meshes: that part comes from a copy smoothed with positive
+        # cotangent weights, which leave a flat grid where it is.
+        even = taubin_smooth(p_in, sub, mask, DENOISE_ITERATIONS,
+                             operator=cotan_average(p_in, region, normals))
         normals = vertex_normals(p, sub, left_handed=left_handed)
+        slide = (even - p_in) - np.einsum("ij,ij->i", even - p_in, normals)[:, None] * normals
 
     # Step 2: fast curvature, seeds on the valley (or ridge).
     k = fast_curvature(p, sub, normals)[:nr]
@@ -850,8 +886,8 @@ def dentfair_frame(
     )
     if seeds.size == 0:
         if denoised:
-            w = envelope_weight(e, options.envelope_sweeps)
-            out[region.vertices[:nr]] = (p_in + w[:, None] * normal_part(p - p_in, p, sub))[:nr]
+            w = envelope_weight(e, options.envelope_sweeps)[:, None]
+            out[region.vertices[:nr]] = (p_in + w * (normal_part(p - p_in, p, sub) + slide))[:nr]
         return out, 0
 
     # Step 3: precise curvature at the seeds; the direction across the valley. With curvature
@@ -901,7 +937,7 @@ def dentfair_frame(
         tensors = diffusion_tensors(directions, coherence, normals, options.anisotropy)
         solved = converged_fill(p, p_in, free, region, tensors, normals, options.fill)
         weight = envelope_weight(e, options.envelope_sweeps)
-        fixed = p_in + weight[:, None] * normal_part(solved - p_in, solved, sub)
+        fixed = p_in + weight[:, None] * (normal_part(solved - p_in, solved, sub) + slide)
 
     # Step 7: blend the pulled area into the rest.
     fixed = blend(fixed, sub, np.where(free, e, 0.0), options.blend_iterations, nr)

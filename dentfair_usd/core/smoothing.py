@@ -56,15 +56,16 @@ def laplacian_smooth(
 
 def taubin_smooth(
     points: np.ndarray, topo: MeshTopology, envelope: np.ndarray, iterations: int = 20,
-    lam: float = 0.5, mu: float = -0.53,
+    lam: float = 0.5, mu: float = -0.53, operator: sp.csr_matrix | None = None,
 ) -> np.ndarray:
     """Taubin's lambda|mu smoothing (alternating shrink and inflate steps), envelope-scaled.
 
-    One iteration is a lambda step followed by a mu step. Returns (N, 3) float64.
+    One iteration is a lambda step followed by a mu step. ``operator`` replaces the umbrella
+    average by another row-normalised (N, N) average. Returns (N, 3) float64.
     """
     p = np.array(points, dtype=np.float64)
     active = np.flatnonzero(envelope > 0)
-    avg = umbrella_operator(topo)
+    avg = umbrella_operator(topo) if operator is None else operator
     e = np.asarray(envelope, dtype=np.float64)
     for _ in range(int(iterations)):
         _sweep(p, avg, lam * e, active)

@@ -335,3 +335,20 @@ def test_curvature_fill_keeps_a_sphere_with_either_curvature(triangles):
         assert err["fitted"] < 0.5 * err["own"] and err["fitted"] < 0.01
     else:
         assert err["own"] < 1e-4 and err["fitted"] < 0.01
+
+
+@pytest.mark.parametrize("triangles", [False, True])
+def test_cotan_average_keeps_a_flat_grid_where_it_is(triangles):
+    from dentfair_usd.core.fairing import cotan_average
+
+    p, c, i = synthetic.sheet(9, 9, 2.0, triangles=triangles)
+    topo = MeshTopology(len(p), c, i)
+    region = Region(topo, np.abs(p[:, :2]).max(axis=1) < 0.6)
+    q = p[region.vertices]
+    a = cotan_average(q, region, vertex_normals(q, region.topology))
+    assert a.data.min() > 0
+    rows = np.arange(region.n_region)
+    np.testing.assert_allclose(np.asarray(a[rows].sum(axis=1)).ravel(), 1.0)
+    np.testing.assert_allclose(a[rows] @ q, q[rows], atol=1e-12)  # no slide on a flat grid
+    assert np.all(np.diff(a[rows].indptr) == 4)  # the diagonals of the grid get weight 0
+

@@ -135,6 +135,24 @@ def test_noise_is_not_taken_for_valleys(neck):
     assert after < 0.5 * before
 
 
+@pytest.mark.parametrize("triangles", [False, True])
+def test_noisy_result_keeps_corner_angles_closer_to_the_truth_than_the_input(triangles):
+    """Noise moves vertices along the surface too; the result must not keep (or add to) that."""
+    from dentfair_usd.core.metrics import angle_deviation, tangential_drift
+    from dentfair_usd.core.topology import MeshTopology
+
+    case = dented_cylinder(triangles=triangles)
+    painted = (case.envelope > 0)[:, None]
+    noisy = case.dented + np.random.default_rng(2).normal(0.0, 0.007, case.dented.shape) * painted
+    out = remove_dents(noisy, case.counts, case.indices, case.envelope)
+    topo = MeshTopology(len(noisy), case.counts, case.indices)
+    before = angle_deviation(noisy[None], case.truth[None], case.envelope, topo)
+    after = angle_deviation(out[None], case.truth[None], case.envelope, topo)
+    assert after < 0.95 * before
+    assert (tangential_drift(out[None], case.truth[None], case.envelope, topo)
+            < tangential_drift(noisy[None], case.truth[None], case.envelope, topo))
+
+
 def test_denoise_off_leaves_a_clean_looking_region_alone(neck):
     rng = np.random.default_rng(5)
     noisy = neck.truth + rng.normal(0.0, 0.007, neck.truth.shape) * (neck.envelope > 0)[:, None]

@@ -731,14 +731,18 @@ def dent_zone(
         return reached
     last = int(below[0])  # last ring still concave; interpolate where the mean crosses zero
     inflection = last + mean[last] / max(mean[last] - mean[last + 1], 1e-300)
-    # The seed band's half-width: how many erosions it survives.
+    # The seed band's half-width: how many erosions it survives. A part of the band that is a
+    # whole component of the region never erodes (every neighbour it has is a seed): stop.
     band = np.zeros(ring.size, dtype=bool)
     band[seeds] = True
     deg = np.asarray(adjacency.sum(axis=1)).ravel()
     half = 0
     while band.any():
-        band &= (adjacency @ band.astype(np.float64)) >= deg
+        eroded = band & ((adjacency @ band.astype(np.float64)) >= deg)
         half += 1
+        if np.array_equal(eroded, band):
+            break
+        band = eroded
     sigma = half - 1 + inflection
     peak = float(np.median(excess[seeds]))
     zone = reached & (np.abs(excess) > (NOISY_ANOMALY if denoised else anomaly) * peak)

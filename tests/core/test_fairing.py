@@ -352,3 +352,20 @@ def test_cotan_average_keeps_a_flat_grid_where_it_is(triangles):
     np.testing.assert_allclose(a[rows] @ q, q[rows], atol=1e-12)  # no slide on a flat grid
     assert np.all(np.diff(a[rows].indptr) == 4)  # the diagonals of the grid get weight 0
 
+
+def test_dent_zone_terminates_when_seeds_fill_a_region_component():
+    """Two seeds that are a whole component of the region: nothing erodes them. (This looped
+    forever, and hypothesis's scattered envelopes found it.)"""
+    import signal
+
+    adjacency = sp.csr_matrix(np.array([[0, 1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 1],
+                                        [0, 0, 1, 0]], dtype=float))
+    ring = np.array([0, 0, 1, 2])
+    curvature = np.array([1.0, 1.0, 0.2, -0.1])
+    signal.signal(signal.SIGALRM, lambda *_: pytest.fail("dent_zone did not terminate"))
+    signal.alarm(10)
+    try:
+        zone = dent_zone(ring, curvature, adjacency, np.array([0, 1]), 1, 3.5)
+    finally:
+        signal.alarm(0)
+    assert zone[0] and zone[1]

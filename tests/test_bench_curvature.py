@@ -2,28 +2,18 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import pytest
 
 from dentfair_usd.core.normals import vertex_normals
 from dentfair_usd.core.topology import MeshTopology
 
-SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "bench_curvature.py"
+from ._scripts import load_script
 
 
 @pytest.fixture(scope="module")
 def bench():
-    spec = importlib.util.spec_from_file_location("bench_curvature", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod
-    try:
-        spec.loader.exec_module(mod)
+    with load_script("bench_curvature") as mod:
         yield mod
-    finally:
-        sys.modules.pop(spec.name, None)
 
 
 def test_pipeline_estimate_denoises_only_noisy_surfaces(bench):

@@ -45,9 +45,8 @@ if str(REPO) not in sys.path:  # run from a checkout without installing
     sys.path.insert(0, str(REPO))
 
 from dentfair_usd.core import synthetic  # noqa: E402
-from dentfair_usd.core.cases import smoothstep  # noqa: E402
+from dentfair_usd.core.cases import dented_tube, smoothstep  # noqa: E402
 from dentfair_usd.core.metrics import normal_residual_ratio  # noqa: E402
-from dentfair_usd.core.normals import vertex_normals  # noqa: E402
 from dentfair_usd.core.pipeline import remove_dents  # noqa: E402
 from dentfair_usd.core.topology import MeshTopology  # noqa: E402
 
@@ -55,24 +54,10 @@ METHODS = ("dentfair", "laplacian", "taubin")
 NOISE = 0.007
 
 
-def bend(points: np.ndarray, kappa: float) -> np.ndarray:
-    """Bend the z axis of ``points`` (N, 3) into an arc of curvature ``kappa`` in the xz plane."""
-    if kappa == 0:
-        return points.copy()
-    x, y, z = points.T
-    rb = 1.0 / kappa
-    return np.stack([rb - (rb - x) * np.cos(z * kappa), y, (rb - x) * np.sin(z * kappa)], 1)
-
-
 def neck(triangles: bool, kappa: float, depth: float, sigma: float, z0: float) -> dict:
     """Truth, dented input and envelope of one neck case (see the module docstring)."""
-    p, counts, indices = synthetic.cylinder(64, 61, 1.0, 2.0, triangles=triangles)
-    topo = MeshTopology(len(p), counts, indices)
-    z = p[:, 2]
-    envelope = smoothstep((0.75 - np.abs(z - 1.0)) / 0.3)
-    truth = bend(p, kappa)
-    dent = depth * np.exp(-0.5 * ((z - z0) / sigma) ** 2)
-    dented = truth - dent[:, None] * vertex_normals(truth, topo)
+    truth, dented, counts, indices, envelope, topo = dented_tube(triangles, kappa, depth, sigma,
+                                                                 z0)
     return dict(truth=truth, dented=dented, counts=counts, indices=indices, envelope=envelope,
                 topo=topo, mode="dent")
 

@@ -49,6 +49,7 @@ from functools import cached_property
 import numpy as np
 
 from . import synthetic
+from .normals import vertex_normals
 from .topology import MeshTopology
 
 __all__ = [
@@ -57,6 +58,8 @@ __all__ = [
     "smoothstep",
     "bump_profile",
     "envelope_from_support",
+    "bend_z",
+    "dented_tube",
     "bending_neck",
     "ridge_sheet",
     "sphere_groove",
@@ -165,6 +168,44 @@ def envelope_from_support(
         return np.zeros(len(rest))
     dist, _ = cKDTree(rest[support]).query(rest)
     return 1.0 - smoothstep((dist - margin) / falloff)
+
+
+def bend_z(points: np.ndarray, kappa: float) -> np.ndarray:
+    """Bend the z axis of ``points`` (N, 3) into an arc of curvature ``kappa`` in the xz plane.
+
+    z becomes arc length along the arc; 0 leaves the points as they are (a copy).
+    """
+    if kappa == 0:
+        return np.array(points, dtype=np.float64)
+    x, y, z = np.asarray(points, dtype=np.float64).T
+    rb = 1.0 / kappa
+    return np.stack([rb - (rb - x) * np.cos(z * kappa), y, (rb - x) * np.sin(z * kappa)], 1)
+
+
+def dented_tube(
+    triangles: bool = False, kappa: float = 0.0, depth: float = 0.12, sigma: float = 0.12,
+    z0: float = 1.0, ridge: bool = False,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, MeshTopology]:
+    """One frame: an open tube R = 1, 64 around x 61 along, length 2, bent by ``kappa``, with a
+    circumferential Gaussian dent (or ridge) of ``depth`` and ``sigma`` at height ``z0``.
+
+    The envelope is 1 for ``|z - 1| < 0.45`` and falls by smoothstep to 0 at 0.75.
+
+    Returns
+    -------
+    truth, dented : (N, 3) float64
+    counts, indices : the faces
+    envelope : (N,) float64
+    topology : MeshTopology
+    """
+    p, counts, indices = synthetic.cylinder(64, 61, 1.0, 2.0, triangles=triangles)
+    topo = MeshTopology(len(p), counts, indices)
+    z = p[:, 2]
+    envelope = smoothstep((0.75 - np.abs(z - 1.0)) / 0.3)
+    truth = bend_z(p, kappa)
+    bump = depth * np.exp(-0.5 * ((z - z0) / sigma) ** 2)
+    dented = truth + (bump if ridge else -bump)[:, None] * vertex_normals(truth, topo)
+    return truth, dented, counts, indices, envelope, topo
 
 
 def _ramp(n_frames: int) -> np.ndarray:

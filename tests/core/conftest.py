@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from dentfair_usd.core import synthetic
+from dentfair_usd.core import cases
 from dentfair_usd.core.normals import vertex_normals
 from dentfair_usd.core.topology import MeshTopology
 
@@ -22,11 +22,6 @@ class DentCase:
     topo: MeshTopology
 
 
-def smoothstep(t: np.ndarray) -> np.ndarray:
-    t = np.clip(t, 0.0, 1.0)
-    return t * t * (3.0 - 2.0 * t)
-
-
 def dented_cylinder(
     triangles: bool = False, depth: float = 0.12, sigma: float = 0.12, z0: float = 1.0,
     ridge: bool = False,
@@ -35,13 +30,7 @@ def dented_cylinder(
 
     The envelope is 1 for |z - 1| < 0.45 and falls smoothly to 0 at 0.75.
     """
-    p, c, i = synthetic.cylinder(64, 61, 1.0, 2.0, triangles=triangles)
-    topo = MeshTopology(len(p), c, i)
-    z = p[:, 2]
-    env = smoothstep((0.75 - np.abs(z - 1.0)) / 0.3)
-    n = vertex_normals(p, topo)
-    bump = depth * np.exp(-0.5 * ((z - z0) / sigma) ** 2)
-    d = p + (bump if ridge else -bump)[:, None] * n
+    p, d, c, i, env, topo = cases.dented_tube(triangles, 0.0, depth, sigma, z0, ridge)
     return DentCase(p, d, c, i, env, topo)
 
 

@@ -186,3 +186,27 @@ def test_envelope_from_support_exact_core_and_zero():
     assert np.all((e[mid] > 0) & (e[mid] < 1))
     assert np.all(np.diff(e) <= 0.0)
     assert np.all(cases.envelope_from_support(rest, np.zeros(101, bool), 1.0, 2.0) == 0.0)
+
+
+def test_bend_z_maps_the_axis_onto_an_arc():
+    from dentfair_usd.core.cases import bend_z
+
+    pts = np.stack([np.zeros(5), np.zeros(5), np.linspace(0.0, 2.0, 5)], axis=1)
+    assert np.array_equal(bend_z(pts, 0.0), pts)
+    bent = bend_z(pts, 0.5)
+    np.testing.assert_allclose(np.linalg.norm(bent - [2.0, 0.0, 0.0], axis=1), 2.0)
+    steps = np.linalg.norm(np.diff(bent, axis=0), axis=1)  # chords of equal arcs
+    np.testing.assert_allclose(steps, steps[0])
+
+
+def test_dented_tube_dents_inside_the_envelope_only():
+    from dentfair_usd.core.cases import dented_tube
+
+    truth, dented, counts, indices, env, topo = dented_tube(kappa=0.4, depth=0.1, sigma=0.1)
+    assert topo.n_vertices == len(truth) == 64 * 61
+    moved = np.linalg.norm(dented - truth, axis=1)
+    assert moved.max() == pytest.approx(0.1, rel=1e-6)
+    assert moved[env == 0].max() < 1e-6 * moved.max() and env.max() == 1.0
+    straight = {ridge: dented_tube(depth=0.1, ridge=ridge)[1] for ridge in (False, True)}
+    radius = {k: np.linalg.norm(v[:, :2], axis=1).round(9) for k, v in straight.items()}
+    assert radius[False].min() == pytest.approx(0.9) and radius[True].max() == pytest.approx(1.1)

@@ -25,6 +25,10 @@ Measurements, each in a fresh subprocess (so peak RSS is that run's alone; it is
 - ``dentfair loop``: the product's per-frame path -- ``FrameReader`` + one ``DentFairer`` built
   once + ``OverrideWriter`` -- with the default options, timed per frame and per phase
   (read / compute / write). This is the per-frame compute time the runner does not report.
+- ``paired`` (a ratio row, not a table row): the product and the peer on every frame of one
+  loop, in alternating order; the median of the per-frame ratios of ``read + compute +
+  write`` is printed beside the loop-median ratio. The loops above run one after the other,
+  so the machine's speed drifting between them moves their ratio; the paired one is immune.
 - ``dentfair CLI``: the real command line, ``python -m dentfair_usd fix ... --workers N``, on
   1 worker and on all cores; the run time it prints (``Processed N frame(s) in X s``: stage open,
   set-up, frames, commit; not Python start-up) and the wall time, both per frame.
@@ -208,23 +212,8 @@ def frame_range(n: int) -> str:
 
 # --- child: the per-frame loop (I/O floor, peer, product) ------------------------------------
 
-def child_loop(kind: str, input_path: str, output: str, frames: str, method: str) -> dict:
-    """Run one loop over ``frames`` and return its timings (seconds).
-
-    ``kind``: ``io`` (points written back unchanged), ``peer`` (trimesh) or ``product``
-    (``DentFairer`` with ``method``).
-    """
-    t_start = time.perf_counter()
-    import dentfair_usd.usd  # noqa: F401  (schema; pread for crate files, as the CLI does)
-    from dentfair_usd.frames import parse_frames
-    from dentfair_usd.usd.reading import FrameReader, plan_meshes
-    from dentfair_usd.usd.writing import OverrideWriter
-
-    t0 = time.perf_counter()
-    reader = FrameReader(input_path)
-    overrides = {"method": method} if kind == "product" else {}
-    (plan,) = plan_meshes(reader.stage, (MESH_PATH,), parse_frames(frames), overrides)
-    counts, indices = reader.topology(plan)
+def _compute(kind: str, reader, plan, counts: np.ndarray, indices: np.ndarray):  # noqa: ANN001, ANN202
+    """The per-frame ``(points, envelope) -> points`` of ``kind``: ``io``, ``peer``, ``product``."""
     if kind == "product":
         from dentfair_usd.core import DentFairer
 
@@ -254,18 +243,52 @@ def child_loop(kind: str, input_path: str, output: str, frames: str, method: str
     else:
         def compute(pts: np.ndarray, env: np.ndarray) -> np.ndarray:
             return pts
+    return compute
+
+
+def child_loop(kind: str, input_path: str, output: str, frames: str, method: str) -> dict:
+    """Run one loop over ``frames`` and return its timings (seconds).
+
+    ``kind``: ``io`` (points written back unchanged), ``peer`` (trimesh), ``product``
+    (``DentFairer`` with ``method``), or ``paired``: the peer and the product on every frame of
+    one loop, in alternating order, the product's points written (``compute`` is then the
+    product's and ``peer`` the peer's time per frame), so that their ratio is taken under the
+    same machine state frame by frame.
+    """
+    t_start = time.perf_counter()
+    import dentfair_usd.usd  # noqa: F401  (schema; pread for crate files, as the CLI does)
+    from dentfair_usd.frames import parse_frames
+    from dentfair_usd.usd.reading import FrameReader, plan_meshes
+    from dentfair_usd.usd.writing import OverrideWriter
+
+    t0 = time.perf_counter()
+    reader = FrameReader(input_path)
+    overrides = {"method": method} if kind in ("product", "paired") else {}
+    (plan,) = plan_meshes(reader.stage, (MESH_PATH,), parse_frames(frames), overrides)
+    counts, indices = reader.topology(plan)
+    compute = _compute("product" if kind == "paired" else kind, reader, plan, counts, indices)
+    peer = _compute("peer", reader, plan, counts, indices) if kind == "paired" else None
     t_setup = time.perf_counter() - t0
-    rows = []
+    rows, peer_times = [], []
     with OverrideWriter(output, reader.stage.GetRootLayer(), [plan.path]) as writer:
-        for t in plan.times:
+        for i, t in enumerate(plan.times):
             a = time.perf_counter()
             pts, env = reader.read(plan, t)
             b = time.perf_counter()
+            if peer is not None and i % 2:  # odd frames: the peer first
+                peer(pts, env)
+                b2 = time.perf_counter()
+                peer_times.append(b2 - b)
+                b = b2
             fixed = np.asarray(compute(pts, env), dtype=np.float32)
             c = time.perf_counter()
+            if peer is not None and not i % 2:  # even frames: the peer second
+                peer(pts, env)
+                peer_times.append(time.perf_counter() - c)
+            c2 = time.perf_counter()
             writer.set_points(plan.path, t, fixed)
             d = time.perf_counter()
-            rows.append((b - a, c - b, d - c))
+            rows.append((b - a, c - b, d - c2))
         a = time.perf_counter()
         writer.commit()
         t_commit = time.perf_counter() - a
@@ -273,7 +296,7 @@ def child_loop(kind: str, input_path: str, output: str, frames: str, method: str
     return {"kind": kind, "frames": len(rows), "setup": t_setup, "commit": t_commit,
             "read": per[:, 0].tolist(), "compute": per[:, 1].tolist(),
             "write": per[:, 2].tolist(), "total": per.sum(axis=1).tolist(),
-            "run": time.perf_counter() - t0, "imports": t0 - t_start}
+            "peer": peer_times, "run": time.perf_counter() - t0, "imports": t0 - t_start}
 
 
 # --- parent: measuring subprocesses -----------------------------------------------------------
@@ -518,6 +541,9 @@ def main(argv: list[str] | None = None) -> int:
         loop("dentfair loop", "product", "base", "dentfair", args.dentfair_repeats)
         loop("dentfair loop, region x2", "product", "region2", "dentfair", args.dentfair_repeats)
         loop("dentfair loop, mesh x2", "product", "mesh2", "dentfair", args.dentfair_repeats)
+        log("paired: dentfair and the peer alternating, frame by frame")
+        paired = run_loop("paired", stages["base"], tmp / "out_paired_base.usdc", fr,
+                          "dentfair", env)
 
         clis: dict[str, dict] = {}
         log("dentfair CLI, 1 worker")
@@ -565,6 +591,7 @@ def main(argv: list[str] | None = None) -> int:
 
     figs = {label: loop_fig(label) for label in loops}
     results["loops"] = loops
+    results["paired"] = paired
     results["cli"] = clis | {"mem_short": mem_short, "mem_long": mem_long}
 
     rows = []
@@ -595,6 +622,10 @@ def main(argv: list[str] | None = None) -> int:
     reg2, mesh2 = figs["dentfair loop, region x2"], figs["dentfair loop, mesh x2"]
     r_peer = base["total"] / peer["total"]
     r_peer_run = (1e3 * clis["1"]["run"] / clis["1"]["frames"]) / peer["run"]
+    # Paired: per frame, (read + dentfair + write) / (read + peer + write) in one process.
+    io_pf = np.asarray(paired["read"]) + np.asarray(paired["write"])
+    r_paired = float(np.median((io_pf + np.asarray(paired["compute"]))
+                               / (io_pf + np.asarray(paired["peer"]))))
     r_thr = clis["1"]["run"] / clis["all"]["run"] if clis["all"]["run"] > 0 else math.nan
     r_thr_wall = clis["1"]["wall"] / clis["all"]["wall"]
     r_reg = reg2["total"] / base["total"]
@@ -608,6 +639,8 @@ def main(argv: list[str] | None = None) -> int:
         ["dentfair 1 worker / peer, per frame (loop medians)", f2(r_peer), "<= 1.0",
          ok(r_peer <= 1.0)],
         ["  same, whole runs (CLI run time / peer run time per frame)", f2(r_peer_run), "", ""],
+        ["  same, paired: both on every frame of one loop, alternating (median of per-frame "
+         "ratios)", f2(r_paired), "", ""],
         [f"{workers_all} workers / 1 worker throughput (CLI run time)", f2(r_thr), ">= 1.7",
          ok(r_thr >= 1.7)],
         ["  same, wall time (Python start-up included)", f2(r_thr_wall), "", ""],

@@ -67,6 +67,9 @@ def test_tiny_run_end_to_end(tmp_path):
     assert data["ratios"][f"1 worker and {n_all} workers bit-identical"] == "yes"
     assert data["ratios"]["dentfair loop output = CLI 1-worker output"] == "yes"
     assert data["cli"]["mem_long"]["frames"] == 20 and data["cli"]["mem_short"]["frames"] == 4
+    paired = data["paired"]
+    assert paired["frames"] == 4 and len(paired["peer"]) == 4 and min(paired["peer"]) > 0
+    assert float(data["ratios"][next(k for k in data["ratios"] if "paired" in k)]) > 0
     for runs in data["loops"].values():
         for r in runs:
             assert r["frames"] == 4 and len(r["total"]) == 4 and r["rss_mb"] > 0

@@ -44,9 +44,8 @@ import numpy as np
 from scipy.spatial import Delaunay
 
 from dentfair_usd.core.curvature import principal_curvatures
-from dentfair_usd.core.fairing import DENOISE_ITERATIONS, NOISE_THRESHOLD, noise_level
+from dentfair_usd.core.fairing import denoise, is_noisy
 from dentfair_usd.core.normals import vertex_normals
-from dentfair_usd.core.smoothing import taubin_smooth
 from dentfair_usd.core.synthetic import height_field_curvature, torus
 from dentfair_usd.core.topology import MeshTopology
 
@@ -178,10 +177,10 @@ def estimate(
     pipeline: bool = False, **kw,
 ) -> tuple[np.ndarray, ...]:
     """``principal_curvatures``; with ``pipeline``, first what ``dentfair_frame`` does to a
-    surface: when its noise level exceeds ``NOISE_THRESHOLD``, fit on a copy smoothed by
-    ``DENOISE_ITERATIONS`` Taubin sweeps (on clean meshes it is the plain default)."""
-    if pipeline and noise_level(pts, topo, nrm, len(pts)) > NOISE_THRESHOLD:
-        pts = taubin_smooth(pts, topo, np.ones(len(pts)), DENOISE_ITERATIONS)
+    surface: when it :func:`is_noisy`, fit on its :func:`denoise` copy (on clean meshes it is
+    the plain default)."""
+    if pipeline and is_noisy(pts, topo, nrm, len(pts)):
+        pts = denoise(pts, topo, len(pts))
         nrm = vertex_normals(pts, topo)
     return principal_curvatures(pts, topo, nrm, vertices=vertices, **kw)
 

@@ -46,6 +46,8 @@ __all__ = [
     "fem_pattern",
     "fill_scores",
     "cotan_average",
+    "is_noisy",
+    "denoise",
     "move_bound",
     "pick_smoothest",
     "explicit_fairing",
@@ -676,6 +678,23 @@ def noise_level(points: np.ndarray, topo: MeshTopology, normals: np.ndarray, n_r
     return spread / max(h, 1e-300)
 
 
+def is_noisy(points: np.ndarray, topo: MeshTopology, normals: np.ndarray, n_rows: int) -> bool:
+    """Whether the first ``n_rows`` are rough enough to be worked on a denoised copy:
+    :func:`noise_level` above ``NOISE_THRESHOLD``."""
+    return noise_level(points, topo, normals, n_rows) > NOISE_THRESHOLD
+
+
+def denoise(
+    points: np.ndarray, topo: MeshTopology, n_rows: int, operator: sp.csr_matrix | None = None
+) -> np.ndarray:
+    """The working copy of a noisy surface: its first ``n_rows`` smoothed by
+    ``DENOISE_ITERATIONS`` Taubin sweeps (with ``operator`` as the average, default the
+    umbrella), the other rows held. Returns (M, 3) float64."""
+    mask = np.zeros(len(points))
+    mask[:n_rows] = 1.0
+    return taubin_smooth(points, topo, mask, DENOISE_ITERATIONS, operator=operator)
+
+
 def dent_zone(
     ring: np.ndarray,
     curvature: np.ndarray,
@@ -863,17 +882,14 @@ def dentfair_frame(
     p = p_in
     normals = vertex_normals(p, sub, left_handed=left_handed)
     slide = np.zeros_like(p_in)  # the tangential part of the denoising, added to the result
-    if options.denoise == "auto" and noise_level(p, sub, normals, nr) > NOISE_THRESHOLD:
+    if options.denoise == "auto" and is_noisy(p, sub, normals, nr):
         # Scanner-like noise hides the valley and makes every curvature estimate random: work
         # on a denoised copy of the painted region (the envelope still scales the result).
-        mask = np.zeros(m)
-        mask[:nr] = 1.0
-        p = taubin_smooth(p_in, sub, mask, DENOISE_ITERATIONS)
+        p = denoise(p_in, sub, nr)
         # The noise is tangential too, but the umbrella's tangential pull drifts on irregular
         # and alternating-diagonal meshes: that part comes from a copy smoothed with positive
         # cotangent weights, which leave a flat grid where it is.
-        even = taubin_smooth(p_in, sub, mask, DENOISE_ITERATIONS,
-                             operator=cotan_average(p_in, region, normals))
+        even = denoise(p_in, sub, nr, cotan_average(p_in, region, normals))
         normals = vertex_normals(p, sub, left_handed=left_handed)
         slide = (even - p_in) - np.einsum("ij,ij->i", even - p_in, normals)[:, None] * normals
 

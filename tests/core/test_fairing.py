@@ -369,3 +369,17 @@ def test_dent_zone_terminates_when_seeds_fill_a_region_component():
     finally:
         signal.alarm(0)
     assert zone[0] and zone[1]
+
+
+def test_is_noisy_and_denoise_only_the_given_rows(neck):
+    from dentfair_usd.core.fairing import denoise, is_noisy
+
+    noisy = neck.dented + np.random.default_rng(0).normal(0.0, 0.007, neck.dented.shape)
+    n = len(noisy)
+    assert not is_noisy(neck.dented, neck.topo, vertex_normals(neck.dented, neck.topo), n)
+    assert is_noisy(noisy, neck.topo, vertex_normals(noisy, neck.topo), n)
+    half = n // 2
+    smooth = denoise(noisy, neck.topo, half)
+    assert np.array_equal(smooth[half:], noisy[half:])
+    rough = lambda p: is_noisy(p, neck.topo, vertex_normals(p, neck.topo), half)  # noqa: E731
+    assert not rough(smooth)

@@ -49,7 +49,6 @@ __all__ = [
     "is_noisy",
     "denoise",
     "move_bound",
-    "pick_smoothest",
     "explicit_fairing",
     "blend",
     "dentfair_frame",
@@ -562,19 +561,6 @@ def move_bound(linear: list[np.ndarray], points: np.ndarray, free: np.ndarray) -
     return 2.0 * max(
         (np.abs(c[free] - points[free]).max() if free.any() else 0.0) for c in linear
     )
-
-
-def pick_smoothest(
-    candidates: list[np.ndarray], points: np.ndarray, topo: MeshTopology, free: np.ndarray
-) -> np.ndarray:
-    """The candidate fill whose curvature varies least (see :func:`curvature_roughness`).
-
-    The first two candidates are the linear (always stable) fills; a later candidate that
-    moves any vertex further than twice their largest move, or is not finite, is dropped, so
-    a diverging fixed-point fill can never be chosen.
-    """
-    bound = move_bound(candidates[:2], points, free)
-    return candidates[int(np.argmin(fill_scores(candidates, points, topo, free, bound)))]
 
 
 def envelope_weight(envelope: np.ndarray, sweeps: int) -> np.ndarray:

@@ -213,8 +213,12 @@ def test_curvature_fill_is_exact_on_a_clean_sphere_and_fills_a_dent():
     assert np.abs(np.linalg.norm(x[free], axis=1) - 1).max() < 0.5 * before
 
 
-def test_pick_smoothest_prefers_the_even_fill_and_drops_diverging_ones():
-    from dentfair_usd.core.fairing import pick_smoothest
+def test_fill_scores_prefer_the_even_fill_and_drop_diverging_ones():
+    from dentfair_usd.core.fairing import fill_scores, move_bound
+
+    def pick_smoothest(candidates, points, topo, free):  # what converged_fill does
+        bound = move_bound(candidates[:2], points, free)
+        return candidates[int(np.argmin(fill_scores(candidates, points, topo, free, bound)))]
 
     p, d, topo, free, tris, w, iso = _sphere_patch()
     flat = d.copy()

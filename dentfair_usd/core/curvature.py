@@ -288,6 +288,11 @@ def _normal_lsq_2x2(
     return k1, k2, v
 
 
+# Degree in (x, y) of the 14 sample moments x^4 .. y before the count (see _quadric_2x2).
+_XY_DEGREE = np.array([4, 4, 4, 4, 4, 3, 3, 3, 3, 2, 2, 2, 1, 1])
+_Z_DEGREE = np.array([3, 3, 3, 2, 2, 1])  # of z x^2, z xy, z y^2, z x, z y, z
+
+
 def _quadric_2x2(
     points: np.ndarray, topo: MeshTopology, normals: np.ndarray, vertices: np.ndarray,
     b1: np.ndarray, b2: np.ndarray, rings: int,
@@ -297,29 +302,37 @@ def _quadric_2x2(
     The constant term lets the patch miss the (possibly noisy) centre vertex; the linear terms
     absorb a tilted vertex normal. Curvatures come from the graph's shape operator at (0, 0).
     """
-    owner, j = ring_samples(topo, vertices, rings)
     m = vertices.size
-    d = points[j] - points[vertices][owner]
+    sel = ring_matrix(topo, rings)[vertices]
+    per = np.diff(sel.indptr)  # samples per vertex, grouped by owner in row order
+    # Local coordinates of every sample; np.repeat of the owner's rows beats a gather.
     frame = np.stack([b1, b2, normals[vertices]], axis=1)  # rows b1, b2, n
-    x, y, z = np.einsum("skc,sc->ks", frame[owner], d)
-    cnt = np.bincount(owner, minlength=m).astype(np.float64)
-    rho = np.sqrt(np.bincount(owner, weights=x * x + y * y, minlength=m) / np.maximum(cnt, 1))
-    rho = np.where(rho > 0, rho, 1.0)  # all samples coincide: any scale, the fit is flat
-    r = rho[owner]
-    xs, ys, zs = x / r, y / r, z / r  # dimensionless: the ridge below means the same everywhere
+    d = points[sel.indices] - np.repeat(points[vertices], per, axis=0)
+    x, y, z = np.einsum("skc,sc->ks", np.repeat(frame, per, axis=0), d)
     # Normal equations from moments: basis (x^2, xy, y^2, x, y, 1) needs the 15 moments
-    # sum x^a y^b (a + b <= 4) and the 6 sums z x^a y^b (a + b <= 2), 21 columns in all.
-    x2, y2, xy = xs * xs, ys * ys, xs * ys
-    cols = (
-        x2 * x2, x2 * xy, x2 * y2, xy * y2, y2 * y2,  # degree 4
-        x2 * xs, x2 * ys, xs * y2, y2 * ys,  # degree 3
-        x2, xy, y2, xs, ys, None,  # degree 2, 1, 0 (None: the count)
-        zs * x2, zs * xy, zs * y2, zs * xs, zs * ys, zs,
-    )
-    mom = np.stack(
-        [cnt if col is None else np.bincount(owner, weights=col, minlength=m) for col in cols],
-        axis=1,
-    )
+    # sum x^a y^b (a + b <= 4) and the 6 sums z x^a y^b (a + b <= 2). The 20 sample columns
+    # are rows of one array so a single reduceat sums them per owner (~9x faster than 20
+    # bincounts); the patch scale rho is divided out of the sums, not out of every sample.
+    col = np.empty((20, d.shape[0]))
+    x2 = np.multiply(x, x, out=col[9])
+    xy = np.multiply(x, y, out=col[10])
+    y2 = np.multiply(y, y, out=col[11])
+    col[12], col[13], col[19] = x, y, z
+    for k, (u, v) in enumerate(((x2, x2), (x2, xy), (x2, y2), (xy, y2), (y2, y2),
+                                (x2, x), (x2, y), (x, y2), (y2, y))):
+        np.multiply(u, v, out=col[k])
+    np.multiply(col[9:14], z, out=col[14:19])
+    sums = np.zeros((m, 20))
+    nonempty = per > 0
+    sums[nonempty] = np.add.reduceat(col, sel.indptr[:-1][nonempty], axis=1).T
+    cnt = per.astype(np.float64)
+    rho = np.sqrt((sums[:, 9] + sums[:, 11]) / np.maximum(cnt, 1))
+    rho = np.where(rho > 0, rho, 1.0)  # all samples coincide: any scale, the fit is flat
+    # Dimensionless moments (x, y, z over rho): the ridge below means the same everywhere.
+    mom = np.empty((m, 21))
+    mom[:, :14] = sums[:, :14] / rho[:, None] ** _XY_DEGREE
+    mom[:, 14] = cnt
+    mom[:, 15:] = sums[:, 14:] / rho[:, None] ** _Z_DEGREE
     (x4, x3y, x2y2, xy3, y4, x3, x2y, xy2, y3, mx2, mxy, my2, mx, my, m0) = mom[:, :15].T
     ata = np.stack(
         [x4, x3y, x2y2, x3, x2y, mx2,

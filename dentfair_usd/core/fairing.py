@@ -14,6 +14,7 @@ area, not the mesh.
 from __future__ import annotations
 
 from collections import OrderedDict
+from collections.abc import Sequence
 
 import numpy as np
 import scipy.sparse as sp
@@ -209,27 +210,49 @@ def anisotropic_stiffness(
     K : (M, M) CSR, symmetric positive semi-definite
     mass : (M,) float64 lumped vertex areas
     """
+    (k,), mass = stiffness_matrices(points, triangles, tri_weights, [tensors], pattern)
+    return k, mass
+
+
+def stiffness_matrices(
+    points: np.ndarray,
+    triangles: np.ndarray,
+    tri_weights: np.ndarray,
+    tensor_sets: Sequence[np.ndarray],
+    pattern: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+) -> tuple[list[sp.csr_matrix], np.ndarray]:
+    """:func:`anisotropic_stiffness` for several tensor fields on the same points, sharing
+    the face gradients (half the cost of an assembly).
+
+    Returns
+    -------
+    Ks : list of (M, M) CSR, one per tensor field
+    mass : (M,) float64 lumped vertex areas
+    """
     m = points.shape[0]
     a, b, c = (points[triangles[:, k]] for k in range(3))
     nrm = np.cross(b - a, c - a)
     area2 = np.linalg.norm(nrm, axis=1)
     ok = area2 > 0
     nh = np.divide(nrm, area2[:, None], out=np.zeros_like(nrm), where=ok[:, None])
-    # The mean vertex tensor; no projection on the face plane is needed because the
-    # gradients below lie in that plane.
-    d = (tensors[triangles[:, 0]] + tensors[triangles[:, 1]] + tensors[triangles[:, 2]]) / 3.0
     # grad(phi_k) = (n x e_k) / (2A), e_k the edge opposite vertex k.
     rot = np.stack([np.cross(nh, c - b), np.cross(nh, a - c), np.cross(nh, b - a)], axis=1)
     coef = np.divide(tri_weights, 2.0 * area2, out=np.zeros_like(area2), where=ok)
-    local = coef[:, None, None] * np.einsum("tki,tij,tlj->tkl", rot, d, rot, optimize=True)
     if pattern is None:
         pattern = fem_pattern(triangles, m)
     indptr, indices, slot = pattern
-    data = np.bincount(slot, weights=local.ravel(), minlength=indices.size)
-    k = sp.csr_matrix((data, indices, indptr), shape=(m, m))
+    ks = []
+    for tensors in tensor_sets:
+        # The mean vertex tensor; no projection on the face plane is needed because the
+        # gradients lie in that plane.
+        d = tensors[triangles[:, 0]] + tensors[triangles[:, 1]] + tensors[triangles[:, 2]]
+        local = (coef / 3.0)[:, None, None] * np.einsum("tki,tij,tlj->tkl", rot, d, rot,
+                                                        optimize=True)
+        data = np.bincount(slot, weights=local.ravel(), minlength=indices.size)
+        ks.append(sp.csr_matrix((data, indices, indptr), shape=(m, m)))
     mass = np.bincount(triangles.ravel(), weights=np.repeat(tri_weights * area2 / 6.0, 3),
                        minlength=m)
-    return k, mass
+    return ks, mass
 
 
 def fem_pattern(triangles: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -799,16 +822,17 @@ def converged_fill(
     """
     sub, tris, tri_w, pat = (region.topology, region.fem_triangles, region.fem_weights,
                              region.fem_pattern)
-    stiff, mass = anisotropic_stiffness(points, tris, tri_w, tensors, pat)
-    if fill == "curvature":
-        return curvature_fill(stiff, mass, points, free, sub, tensors, tris, tri_w, pattern=pat)
     if fill != "auto":
+        stiff, mass = anisotropic_stiffness(points, tris, tri_w, tensors, pat)
+        if fill == "curvature":
+            return curvature_fill(stiff, mass, points, free, sub, tensors, tris, tri_w,
+                                  pattern=pat)
         return solve_fairing(stiff, mass, points, free, 1 if fill == "chord" else 2)
     iso = diffusion_tensors(np.zeros_like(normals), np.zeros(len(points)), normals, 1.0)
-    k_iso, m_iso = anisotropic_stiffness(points, tris, tri_w, iso, pat)
+    (stiff, k_iso), mass = stiffness_matrices(points, tris, tri_w, [tensors, iso], pat)
     candidates = [
         solve_fairing(stiff, mass, points, free, 2),
-        solve_fairing(k_iso, m_iso, points, free, 2),
+        solve_fairing(k_iso, mass, points, free, 2),
     ]
     bound = move_bound(candidates, reference, free)
     scores = fill_scores(candidates, reference, sub, free, bound)
@@ -825,8 +849,8 @@ def converged_fill(
         fitted = np.full(len(points), np.nan)
         fitted[coupled] = 0.5 * (k1 + k2)
         candidates += [
-            curvature_fill(k_iso, m_iso, points, free, sub, iso, tris, tri_w, pattern=pat),
-            curvature_fill(k_iso, m_iso, points, free, sub, iso, tris, tri_w, pattern=pat,
+            curvature_fill(k_iso, mass, points, free, sub, iso, tris, tri_w, pattern=pat),
+            curvature_fill(k_iso, mass, points, free, sub, iso, tris, tri_w, pattern=pat,
                            mean_curvature=fitted),
         ]
         scores += fill_scores(candidates[2:], reference, sub, free, bound)

@@ -15,6 +15,7 @@ from dentfair_usd.core.fairing import (
     factor_spd,
     fem_triangles,
     solve_fairing,
+    stiffness_matrices,
 )
 from dentfair_usd.core.normals import vertex_normals
 from dentfair_usd.core.pipeline import remove_dents
@@ -26,6 +27,21 @@ from .conftest import dented_cylinder
 def _sheet(triangles=False):
     p, c, i = synthetic.sheet(21, 21, 2.0, triangles=triangles)
     return p, MeshTopology(len(p), c, i)
+
+
+def test_stiffness_matrices_match_one_assembly_per_tensor_field():
+    p, topo = _sheet(triangles=True)
+    p = p + 0.01 * np.random.default_rng(3).normal(size=p.shape)  # non-planar, uneven
+    n = vertex_normals(p, topo)
+    tris, w = fem_triangles(topo)
+    aniso = diffusion_tensors(np.tile([1.0, 0.0, 0.0], (len(p), 1)), np.ones(len(p)), n, 0.1)
+    iso = diffusion_tensors(np.zeros_like(p), np.zeros(len(p)), n, 1.0)
+    (ka, ki), mass = stiffness_matrices(p, tris, w, [aniso, iso])
+    for k, tensors in ((ka, aniso), (ki, iso)):
+        alone, m_alone = anisotropic_stiffness(p, tris, w, tensors)
+        assert abs(k - alone).max() < 1e-12 * abs(alone).max()
+        np.testing.assert_array_equal(mass, m_alone)
+    assert abs(ka - ki).max() > 0.1 * abs(ki).max()  # the fields really differ
 
 
 def test_fem_triangles_split_quads_both_ways():

@@ -300,7 +300,7 @@ def factor_spd(matrix: sp.spmatrix) -> spla.SuperLU:
 
 def solve_fairing(
     stiffness: sp.csr_matrix, mass: np.ndarray, points: np.ndarray, free: np.ndarray,
-    order: int = 2,
+    order: int = 2, hold: np.ndarray | None = None,
 ) -> np.ndarray:
     """Converged anisotropic fairing: ``(K (M^-1 K)^(order-1) x)_U = 0``, others held.
 
@@ -317,6 +317,10 @@ def solve_fairing(
         The unknowns ``U``; their faces' and, for order 2, their neighbours' faces must be
         complete in the matrix.
     order : {1, 2}
+    hold : (M,) float >= 0, optional
+        Adds ``sum_i hold_i |x_i - p_i|^2`` to the fairing energy, pulling free vertices
+        toward ``points`` (0 leaves a vertex free). In the system's units: vertex area over
+        length to the power ``2 order`` (see :func:`converged_fill`).
 
     Returns
     -------
@@ -328,8 +332,9 @@ def solve_fairing(
     else:
         inv = np.divide(1.0, mass, out=np.zeros_like(mass), where=mass > 0)
         system = (k_u @ sp.diags(inv) @ stiffness).tocsr()
-    b = -(system[:, ~free] @ points[~free])
-    x = factor_spd(system[:, free]).solve(b)
+    w = np.zeros(int(free.sum())) if hold is None else hold[free]
+    b = w[:, None] * points[free] - system[:, ~free] @ points[~free]
+    x = factor_spd(system[:, free] + sp.diags(w)).solve(b)
     out = np.array(points, dtype=np.float64)
     out[free] = x
     return out
@@ -349,6 +354,7 @@ def curvature_fill(
     smooth_rings: int = 0,
     pattern: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     mean_curvature: np.ndarray | None = None,
+    hold: np.ndarray | None = None,
 ) -> np.ndarray:
     """Fill the dent to the surrounding *curvature*: a rest-curvature anisotropic fairing.
 
@@ -389,6 +395,10 @@ def curvature_fill(
         matter). For trace-1 isotropic tensors the operator is half the Laplace-Beltrami, so
         its ``eta`` is this mean curvature. Linear FEM's pointwise value is exact for the
         operator on quad grids but carries a vertex pattern on alternating-diagonal triangles.
+        Free vertices with a ``hold`` need it too.
+    hold : (M,) float >= 0, optional
+        As for :func:`solve_fairing` (order 1); a held vertex is also pulled toward its own
+        ``(eta, tau)`` in their harmonic interpolation.
 
     Returns
     -------
@@ -415,12 +425,14 @@ def curvature_fill(
     x = np.array(points, dtype=np.float64)
     k = stiffness
     m = mass
+    w = np.zeros(int(free.sum())) if hold is None else hold[free]
     for _ in range(int(metric_passes) + 1):
         k_u = k[free]
-        lu = factor_spd(k_u[:, free])
+        lu = factor_spd(k_u[:, free] + sp.diags(w))
         k_uf = k_u[:, fixed]
-        carried = lu.solve(-(k_uf @ boundary))  # harmonic interpolation of (eta, tau)
-        rhs0 = -(k_uf @ points[fixed])
+        # Harmonic interpolation of (eta, tau).
+        carried = lu.solve(w[:, None] * values[free] - k_uf @ boundary)
+        rhs0 = w[:, None] * points[free] - k_uf @ points[fixed]
         m_u = m[free][:, None]
         for _ in range(max(int(normal_iterations), 1)):
             n = vertex_normals(x, topo)[free]
@@ -713,16 +725,25 @@ def dent_zone(
     width: float,
     anomaly: float = 0.1,
     denoised: bool = False,
-) -> np.ndarray:
-    """The vertices the dent occupies: where its curvature stands out, grown by a margin.
+) -> tuple[np.ndarray, float]:
+    """How much each vertex belongs to the dent: 1 inside, 0 outside, a ramp in between.
 
-    The dent's curvature anomaly (concave floor, convex flanks) is the set of reached vertices
-    whose smoothed curvature differs from the region's median by more than ``anomaly`` times
-    the seeds' median excess. That set follows the valley wherever it runs, even where the
-    seeds do not cover it. It is then grown until its radius reaches ``width`` half-widths
-    ``sigma`` of the dent, ``sigma`` being read off the ring profile (the seed band's own
+    The dent's curvature anomaly (concave floor, convex flanks) is where the smoothed
+    curvature of a reached vertex differs from the region's median by more than ``anomaly``
+    times the seeds' median excess. That set follows the valley wherever it runs, even where
+    the seeds do not cover it. It is then grown until its radius reaches ``width`` half-widths
+    ``sigma`` of the dent, ``sigma`` being read off the ring profile (the seed band's
     half-width plus the rings out to the inflection, where the ring-mean curvature first
     drops to the median). For a Gaussian cross-section ``sigma`` is one standard deviation.
+
+    Every step is continuous in the input, so the zone does not jump by a ring when the dent
+    changes a little between frames (which made the fix pop: temporal jitter 10.7 on the
+    triangulated sphere): the anomaly's cut is a ramp over +-0.05 of the seeds' excess, the
+    band's half-width is a continuous estimate (:func:`band_half_width`), and the growth by a
+    fractional number of rings ``g`` is ``floor(g)`` max-dilations of the membership and a
+    last one scaled by ``g - floor(g)``. Vertices of partial membership are partly held to
+    their input in the fill (:func:`zone_hold`). The zone is one ring wider than the
+    ``ceil(g)`` rings of the hard zone this replaced, with that ring partly held.
 
     Parameters
     ----------
@@ -746,41 +767,92 @@ def dent_zone(
 
     Returns
     -------
-    (M,) bool
+    membership : (M,) float64 in [0, 1]
+    sigma : float
+        The half-width in rings (the reached rings' count where none is read).
     """
     reached = ring >= 0
     if width <= 0 or not reached.any():
-        return reached
+        return reached.astype(np.float64), float(ring.max() + 1)
     excess = sign * (curvature - np.median(curvature[reached]))
     r = ring[reached]
     mean = np.bincount(r, weights=excess[reached]) / np.maximum(np.bincount(r), 1)
     below = np.flatnonzero(mean[1:] <= 0)
     if below.size == 0:
-        return reached
+        return reached.astype(np.float64), float(ring.max() + 1)
     last = int(below[0])  # last ring still concave; interpolate where the mean crosses zero
     inflection = last + mean[last] / max(mean[last] - mean[last + 1], 1e-300)
-    # The seed band's half-width: how many erosions it survives. A part of the band that is a
-    # whole component of the region never erodes (every neighbour it has is a seed): stop.
-    band = np.zeros(ring.size, dtype=bool)
-    band[seeds] = True
-    deg = np.asarray(adjacency.sum(axis=1)).ravel()
-    half = 0
-    while band.any():
-        eroded = band & ((adjacency @ band.astype(np.float64)) >= deg)
-        half += 1
-        if np.array_equal(eroded, band):
-            break
-        band = eroded
-    sigma = half - 1 + inflection
+    sigma = band_half_width(seeds, adjacency) - 1.0 + inflection
     peak = float(np.median(excess[seeds]))
-    zone = reached & (np.abs(excess) > (NOISY_ANOMALY if denoised else anomaly) * peak)
-    zone[seeds] = True
+    cut = NOISY_ANOMALY if denoised else anomaly
+    rel = np.abs(excess) / max(peak, 1e-300)
+    member = np.where(reached, np.clip((rel - (cut - 0.05)) / 0.1, 0.0, 1.0), 0.0)
+    member[seeds] = 1.0
     if denoised:
-        zone = _connected_to(zone, seeds, adjacency)
-    # The anomaly reaches about 2.8 sigma from the floor; grow it to width * sigma.
-    for _ in range(int(np.ceil(max(width - 2.8, 0.0) * sigma))):
-        zone |= reached & ((adjacency @ zone.astype(np.float64)) > 0)
-    return zone
+        member *= _connected_to((reached & (rel > cut)) | _mask(seeds, ring.size), seeds,
+                                adjacency)
+    # The anomaly reaches about 2.8 sigma from the floor; grow it to width * sigma, and a ring.
+    grow = max(width - 2.8, 0.0) * sigma + 1.0
+    full = int(np.floor(grow))
+    for _ in range(full):
+        member = _dilate(member, adjacency, reached)
+    return np.maximum(member, (grow - full) * _dilate(member, adjacency, reached)), sigma
+
+
+def _mask(index: np.ndarray, n: int) -> np.ndarray:
+    out = np.zeros(n, dtype=bool)
+    out[index] = True
+    return out
+
+
+def _dilate(values: np.ndarray, adjacency: sp.csr_matrix, keep: np.ndarray) -> np.ndarray:
+    """Max over each vertex and its neighbours (a continuous dilation), zero outside ``keep``."""
+    nb = adjacency.multiply(values[None, :]).tocsr().max(axis=1).toarray().ravel()
+    return np.where(keep, np.maximum(values, nb), 0.0)
+
+
+def band_half_width(seeds: np.ndarray, adjacency: sp.csr_matrix) -> float:
+    """Half-width of the seed band in rings, continuous in the band's shape.
+
+    A band ``w`` vertices wide keeps a fraction ``s = (w - 2) / w`` of its vertices through
+    one erosion, so ``1 / (1 - s) = w / 2``; plus 0.5 this follows the number of erosions the
+    band survives (``ceil(w / 2)``) on average without its unit steps. ``s`` is capped at 0.9
+    (half-width 10.5), which also covers a band that is a whole component and never erodes.
+    """
+    band = _mask(seeds, adjacency.shape[0])
+    deg = np.asarray(adjacency.sum(axis=1)).ravel()
+    kept = band & ((adjacency @ band.astype(np.float64)) >= deg)
+    s = min(kept.sum() / max(band.sum(), 1), 0.9)
+    return 1.0 / (1.0 - s) + 0.5
+
+
+# A vertex of zone membership u is held toward its input by ZONE_HOLD (1 - u) / u times the
+# stiffness of a smooth bump as wide as the dent (see converged_fill); held harder than
+# HOLD_LIMIT it is fixed. Measured on the quality cases and the sweep: 10 keeps every clean
+# quality case's jitter <= 0.69 (the triangulated sphere was 10.7 with the hard zone) and
+# lowers 22 of the sweep's 48 noisy necks by > 0.01 (4 rise); 1 left the triangulated sphere
+# at 0.91, 0.1 at 2.7, 3 raised 8 of the 16 sweep sheets by > 0.01 (10 raised 4, by <= 0.018).
+# A limit of 1000 gave the same figures within 0.002 on a zone of 9.7k instead of 8.9k
+# unknowns on the speed benchmark; 30 raised the clean jitters (sphere_tri 0.82).
+ZONE_HOLD = 10.0
+HOLD_LIMIT = 100.0
+
+
+def zone_hold(membership: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The unknowns and their hold from :func:`dent_zone`'s membership.
+
+    Returns
+    -------
+    free : (M,) bool
+    hold : (M,) float64 >= 0
+        ``ZONE_HOLD (1 - u) / u``, relative to the stiffness of a dent-wide bump (0 on fully
+        free and on fixed vertices).
+    """
+    u = np.asarray(membership, dtype=np.float64)
+    hold = np.full(u.shape, np.inf)
+    np.divide(ZONE_HOLD * (1.0 - u), u, out=hold, where=u > 0)
+    free = hold < HOLD_LIMIT
+    return free, np.where(free, hold, 0.0)
 
 
 def _connected_to(mask: np.ndarray, seeds: np.ndarray, adjacency: sp.csr_matrix) -> np.ndarray:
@@ -800,6 +872,8 @@ def converged_fill(
     tensors: np.ndarray,
     normals: np.ndarray,
     fill: str,
+    hold: np.ndarray | None = None,
+    length: float = 1.0,
 ) -> np.ndarray:
     """The converged fill of the free vertices by the method ``fill`` names.
 
@@ -815,6 +889,14 @@ def converged_fill(
         Anisotropic diffusion tensors (:func:`diffusion_tensors`).
     normals : (M, 3) float
     fill : {"auto", "biharmonic", "curvature", "chord"}
+    hold : (M,) float >= 0, optional
+        Relative hold of free vertices (:func:`zone_hold`): the penalty pulling vertex ``i``
+        to its input is ``hold_i`` times the stiffness of a smooth bump ``length`` wide,
+        ``mass_i / length^(2 order)`` for a system of order 1 or 2. Relative to the stiffness
+        of a single vertex (the system's diagonal) it would pin the vertex: a kink in the
+        fill wherever the input is not already smooth, which wrecked wide dents.
+    length : float
+        The dent's half-width.
 
     Returns
     -------
@@ -822,17 +904,21 @@ def converged_fill(
     """
     sub, tris, tri_w, pat = (region.topology, region.fem_triangles, region.fem_weights,
                              region.fem_pattern)
+    rel = np.zeros(len(points)) if hold is None else np.asarray(hold, dtype=np.float64)
     if fill != "auto":
         stiff, mass = anisotropic_stiffness(points, tris, tri_w, tensors, pat)
         if fill == "curvature":
             return curvature_fill(stiff, mass, points, free, sub, tensors, tris, tri_w,
-                                  pattern=pat)
-        return solve_fairing(stiff, mass, points, free, 1 if fill == "chord" else 2)
+                                  pattern=pat, hold=rel * mass / length**2)
+        order = 1 if fill == "chord" else 2
+        return solve_fairing(stiff, mass, points, free, order,
+                             rel * mass / length ** (2 * order))
     iso = diffusion_tensors(np.zeros_like(normals), np.zeros(len(points)), normals, 1.0)
     (stiff, k_iso), mass = stiffness_matrices(points, tris, tri_w, [tensors, iso], pat)
+    hold1, hold2 = rel * mass / length**2, rel * mass / length**4
     candidates = [
-        solve_fairing(stiff, mass, points, free, 2),
-        solve_fairing(k_iso, mass, points, free, 2),
+        solve_fairing(stiff, mass, points, free, 2, hold2),
+        solve_fairing(k_iso, mass, points, free, 2, hold2),
     ]
     bound = move_bound(candidates, reference, free)
     scores = fill_scores(candidates, reference, sub, free, bound)
@@ -844,14 +930,15 @@ def converged_fill(
         # quadric fit's (free of linear FEM's vertex pattern on alternating diagonals: 0.13
         # instead of 3.9 on the triangulated sphere, where the quadric one wins).
         coupled = np.flatnonzero(np.asarray(abs(k_iso[free]).sum(axis=0)).ravel() > 0)
-        coupled = coupled[~free[coupled]]
+        coupled = coupled[~free[coupled] | (rel[coupled] > 0)]
         k1, k2, _, _ = principal_curvatures(points, sub, normals, coupled)
         fitted = np.full(len(points), np.nan)
         fitted[coupled] = 0.5 * (k1 + k2)
         candidates += [
-            curvature_fill(k_iso, mass, points, free, sub, iso, tris, tri_w, pattern=pat),
             curvature_fill(k_iso, mass, points, free, sub, iso, tris, tri_w, pattern=pat,
-                           mean_curvature=fitted),
+                           hold=hold1),
+            curvature_fill(k_iso, mass, points, free, sub, iso, tris, tri_w, pattern=pat,
+                           mean_curvature=fitted, hold=hold1),
         ]
         scores += fill_scores(candidates[2:], reference, sub, free, bound)
     return candidates[int(np.argmin(scores))]
@@ -951,9 +1038,10 @@ def dentfair_frame(
     ks = graph_average(k, region.region_adjacency,
                        options.curvature_smoothing + (NOISY_ZONE_SMOOTHING if denoised else 0))
     sign = 1 if kind[0] > 0 else -1
-    free = np.zeros(m, dtype=bool)
-    free[:nr] = dent_zone(ring[:nr], ks, region.region_adjacency, seeds, sign,
-                          options.zone_width, denoised=denoised)
+    membership = np.zeros(m)
+    membership[:nr], sigma = dent_zone(ring[:nr], ks, region.region_adjacency, seeds, sign,
+                                       options.zone_width, denoised=denoised)
+    free, hold = zone_hold(membership)
 
     # Step 6: anisotropic relaxation.
     if options.iterations > 0:
@@ -961,11 +1049,13 @@ def dentfair_frame(
         f = anisotropic_weights(p, normals, directions, coherence, rows, cols,
                                 options.anisotropy)
         op = anisotropic_operator(f, rows, cols, m, m)
-        fixed = explicit_fairing(op, p, np.where(free, e, 0.0), options.iterations)
+        fixed = explicit_fairing(op, p, np.where(free, e * membership, 0.0),
+                                 options.iterations)
         fixed = p_in + normal_part(fixed - p_in, fixed, sub)
     else:
         tensors = diffusion_tensors(directions, coherence, normals, options.anisotropy)
-        solved = converged_fill(p, p_in, free, region, tensors, normals, options.fill)
+        solved = converged_fill(p, p_in, free, region, tensors, normals, options.fill, hold,
+                                sigma * h)
         weight = envelope_weight(e, options.envelope_sweeps)
         fixed = p_in + weight[:, None] * (normal_part(solved - p_in, solved, sub) + slide)
 

@@ -8,6 +8,7 @@ from dentfair_usd.core.fairing import (
     anisotropic_operator,
     anisotropic_stiffness,
     anisotropic_weights,
+    band_half_width,
     blend,
     dent_zone,
     diffusion_tensors,
@@ -16,6 +17,7 @@ from dentfair_usd.core.fairing import (
     fem_triangles,
     solve_fairing,
     stiffness_matrices,
+    zone_hold,
 )
 from dentfair_usd.core.normals import vertex_normals
 from dentfair_usd.core.pipeline import remove_dents
@@ -197,9 +199,65 @@ def test_dent_zone_grows_with_the_dent_width():
         ring = np.arange(40)
         k = np.where(ring < half, 1.0, np.where(ring < 3 * half, -0.3, 0.0))
         adj = sp.diags([np.ones(39), np.ones(39)], [-1, 1]).tocsr()
-        return dent_zone(ring, k, adj, np.array([0]), 1, 4.0).sum()
+        return dent_zone(ring, k, adj, np.array([0]), 1, 4.0)[0].sum()
 
     assert zone(2) < zone(4) < zone(8)
+
+
+def _chain(n):
+    return sp.diags([np.ones(n - 1), np.ones(n - 1)], [-1, 1]).tocsr()
+
+
+def test_dent_zone_changes_continuously_with_the_dent():
+    """A valley profile widened in small steps: the membership never jumps by a whole ring
+    (a hard zone grows by a vertex on each side at once when the ring count ticks over)."""
+    ring = np.abs(np.arange(-60, 61))
+    adj = _chain(ring.size)
+    seeds = np.flatnonzero(ring == 0)
+    totals, prev = [], None
+    for sigma in np.linspace(3.0, 5.0, 81):
+        r = ring / sigma
+        k = (1.0 - r * r) * np.exp(-0.5 * r * r)  # second derivative of a Gaussian dent
+        u, _ = dent_zone(ring, k, adj, seeds, 1, 3.5)
+        assert u.min() >= 0.0 and u.max() == 1.0
+        if prev is not None:
+            assert np.abs(u - prev).max() < 0.5
+        prev = u
+        totals.append(u.sum())
+    assert totals[-1] > totals[0] + 2  # it does grow with the dent
+
+
+def test_band_half_width_follows_the_erosion_count_without_steps():
+    for w, erosions in ((3, 2), (5, 3), (9, 5), (15, 8)):
+        adj = _chain(60)
+        seeds = np.arange(20, 20 + w)
+        assert abs(band_half_width(seeds, adj) - erosions) <= 0.5
+    # A band that is a whole component never erodes: capped.
+    assert band_half_width(np.arange(60), _chain(60)) == pytest.approx(10.5)
+
+
+def test_zone_hold_frees_full_members_and_fixes_outsiders():
+    free, hold = zone_hold(np.array([0.0, 1e-3, 0.2, 0.5, 1.0]))
+    assert free.tolist() == [False, False, True, True, True]
+    assert hold[0] == hold[1] == hold[4] == 0.0
+    assert hold[2] > hold[3] > 0.0
+
+
+def test_solve_fairing_hold_moves_between_free_and_fixed():
+    x_free, d, free = _trench(2)
+    p, topo = _sheet()
+    n = vertex_normals(d, topo)
+    t = np.tile([1.0, 0.0, 0.0], (len(p), 1))
+    tris, w = fem_triangles(topo)
+    k, mass = anisotropic_stiffness(d, tris, w, diffusion_tensors(t, np.ones(len(p)), n, 0.01))
+    moves = []
+    for h in (0.0, 0.1, 10.0, 1e9):
+        x = solve_fairing(k, mass, d, free, 2, np.where(free, h, 0.0))
+        moves.append(np.abs(x - d).max())
+    np.testing.assert_allclose(solve_fairing(k, mass, d, free, 2, np.zeros(len(d))), x_free)
+    assert moves[0] > moves[1] > moves[2] > moves[3]
+    assert moves[0] == pytest.approx(np.abs(x_free - d).max())
+    assert moves[3] < 1e-6 * moves[0]
 
 
 def _sphere_patch(triangles=False):
@@ -270,10 +328,10 @@ def test_dent_zone_follows_the_valley_beyond_the_seeds(neck):
     valley = np.isclose(neck.truth[:, 2], 1.0, atol=1e-9)
     seeds = np.flatnonzero(valley & (neck.truth[:, 0] > 0.5))
     ring = topo.rings(seeds)
-    zone = dent_zone(ring, k, topo.adjacency, seeds, 1, 3.5)
+    zone, _ = dent_zone(ring, k, topo.adjacency, seeds, 1, 3.5)
     dented = np.linalg.norm(neck.dented - neck.truth, axis=1) > 1e-3 * 0.12
-    assert zone[dented].all()
-    assert zone.sum() < 0.8 * len(zone)
+    assert (zone[dented] == 1.0).all()
+    assert (zone > 0).sum() < 0.8 * len(zone)
 
 
 def test_envelope_weight_is_the_paper_step_over_n_sweeps():
@@ -385,7 +443,7 @@ def test_dent_zone_terminates_when_seeds_fill_a_region_component():
     signal.signal(signal.SIGALRM, lambda *_: pytest.fail("dent_zone did not terminate"))
     signal.alarm(10)
     try:
-        zone = dent_zone(ring, curvature, adjacency, np.array([0, 1]), 1, 3.5)
+        zone, _ = dent_zone(ring, curvature, adjacency, np.array([0, 1]), 1, 3.5)
     finally:
         signal.alarm(0)
     assert zone[0] and zone[1]

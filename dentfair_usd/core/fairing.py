@@ -832,10 +832,11 @@ def band_half_width(seeds: np.ndarray, adjacency: sp.csr_matrix) -> float:
 # quality case's jitter <= 0.69 (the triangulated sphere was 10.7 with the hard zone) and
 # lowers 22 of the sweep's 48 noisy necks by > 0.01 (4 rise); 1 left the triangulated sphere
 # at 0.91, 0.1 at 2.7, 3 raised 8 of the 16 sweep sheets by > 0.01 (10 raised 4, by <= 0.018).
-# A limit of 1000 gave the same figures within 0.002 on a zone of 9.7k instead of 8.9k
-# unknowns on the speed benchmark; 30 raised the clean jitters (sphere_tri 0.82).
+# A limit of 100 gave the same quality-case figures within 0.002 on a zone of 8.9k instead of
+# 9.7k unknowns on the speed benchmark (6 % faster), but it fixes more of the zone's rim: one
+# sweep neck rose from 0.063 to 0.106 and six noisy ones by 0.02-0.09.
 ZONE_HOLD = 10.0
-HOLD_LIMIT = 100.0
+HOLD_LIMIT = 1e3
 
 
 def zone_hold(membership: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -237,7 +237,7 @@ def test_band_half_width_follows_the_erosion_count_without_steps():
 
 
 def test_zone_hold_frees_full_members_and_fixes_outsiders():
-    free, hold = zone_hold(np.array([0.0, 1e-3, 0.2, 0.5, 1.0]))
+    free, hold = zone_hold(np.array([0.0, 1e-3, 0.02, 0.5, 1.0]))
     assert free.tolist() == [False, False, True, True, True]
     assert hold[0] == hold[1] == hold[4] == 0.0
     assert hold[2] > hold[3] > 0.0

@@ -163,3 +163,19 @@ def test_denoise_off_leaves_a_clean_looking_region_alone(neck):
 def test_normals_of_the_result_are_finite(neck):
     out = remove_dents(neck.dented, neck.counts, neck.indices, neck.envelope)
     assert np.all(np.isfinite(vertex_normals(out, neck.topo)))
+
+
+@pytest.mark.parametrize("name", ["sphere_tri", "sphere_quad"])
+def test_a_migrating_dent_does_not_pop(name):
+    """Issue 4's temporal coherence: the fix of a dent that deepens and migrates over the
+    frames must not jump from frame to frame (jitter ratio <= 1). The hard dent zone, which
+    grew in whole rings, scored 10.7 on the triangulated sphere."""
+    from dentfair_usd.core import metrics
+    from dentfair_usd.core.cases import make_case
+
+    case = make_case(name)
+    fairer = DentFairer(case.face_vertex_counts, case.face_vertex_indices, case.n_vertices)
+    fixed = np.stack([fairer.fix(d, case.envelope).points for d in case.dented])
+    assert metrics.temporal_jitter_ratio(fixed, case.truth, case.dented, case.envelope) <= 1.0
+    assert metrics.normal_residual_ratio(fixed, case.truth, case.dented, case.envelope,
+                                         case.topology) < 0.2

@@ -29,6 +29,8 @@ Measurements, each in a fresh subprocess (so peak RSS is that run's alone; it is
   loop, in alternating order; the median of the per-frame ratios of ``read + compute +
   write`` is printed beside the loop-median ratio. The loops above run one after the other,
   so the machine's speed drifting between them moves their ratio; the paired one is immune.
+- ``paired, fast preset``: the same with ``--fill biharmonic --curvature-guidance 0`` (one
+  fill, no judging, no guidance fit), the cheapest converged setting, for comparison only.
 - ``dentfair CLI``: the real command line, ``python -m dentfair_usd fix ... --workers N``, on
   1 worker and on all cores; the run time it prints (``Processed N frame(s) in X s``: stage open,
   set-up, frames, commit; not Python start-up) and the wall time, both per frame.
@@ -88,6 +90,8 @@ PERIOD = 48.0  # frames: the dent's migration and the sway repeat, whatever the 
 MESH_PATH = "/World/Char/Body"
 METHODS = ("dentfair", "laplacian", "taubin")
 PEER_ITERATIONS = 20
+# The cheapest converged setting: one anisotropic biharmonic fill, no direction guidance.
+FAST_PRESET = {"method": "dentfair", "fill": "biharmonic", "curvature_guidance": 0.0}
 PEER_LAMBDA = 0.5
 
 
@@ -263,7 +267,9 @@ def child_loop(kind: str, input_path: str, output: str, frames: str, method: str
 
     t0 = time.perf_counter()
     reader = FrameReader(input_path)
-    overrides = {"method": method} if kind in ("product", "paired") else {}
+    overrides = {}
+    if kind in ("product", "paired"):
+        overrides = dict(FAST_PRESET) if method == "fast" else {"method": method}
     (plan,) = plan_meshes(reader.stage, (MESH_PATH,), parse_frames(frames), overrides)
     counts, indices = reader.topology(plan)
     compute = _compute("product" if kind == "paired" else kind, reader, plan, counts, indices)
@@ -544,6 +550,9 @@ def main(argv: list[str] | None = None) -> int:
         log("paired: dentfair and the peer alternating, frame by frame")
         paired = run_loop("paired", stages["base"], tmp / "out_paired_base.usdc", fr,
                           "dentfair", env)
+        log("paired: the fast preset and the peer alternating, frame by frame")
+        paired_fast = run_loop("paired", stages["base"], tmp / "out_paired_fast.usdc", fr,
+                               "fast", env)
 
         clis: dict[str, dict] = {}
         log("dentfair CLI, 1 worker")
@@ -592,6 +601,7 @@ def main(argv: list[str] | None = None) -> int:
     figs = {label: loop_fig(label) for label in loops}
     results["loops"] = loops
     results["paired"] = paired
+    results["paired_fast"] = paired_fast
     results["cli"] = clis | {"mem_short": mem_short, "mem_long": mem_long}
 
     rows = []
@@ -623,9 +633,12 @@ def main(argv: list[str] | None = None) -> int:
     r_peer = base["total"] / peer["total"]
     r_peer_run = (1e3 * clis["1"]["run"] / clis["1"]["frames"]) / peer["run"]
     # Paired: per frame, (read + dentfair + write) / (read + peer + write) in one process.
-    io_pf = np.asarray(paired["read"]) + np.asarray(paired["write"])
-    r_paired = float(np.median((io_pf + np.asarray(paired["compute"]))
-                               / (io_pf + np.asarray(paired["peer"]))))
+    def paired_ratio(run: dict) -> float:
+        io_pf = np.asarray(run["read"]) + np.asarray(run["write"])
+        return float(np.median((io_pf + np.asarray(run["compute"]))
+                               / (io_pf + np.asarray(run["peer"]))))
+
+    r_paired, r_paired_fast = paired_ratio(paired), paired_ratio(paired_fast)
     r_thr = clis["1"]["run"] / clis["all"]["run"] if clis["all"]["run"] > 0 else math.nan
     r_thr_wall = clis["1"]["wall"] / clis["all"]["wall"]
     r_reg = reg2["total"] / base["total"]
@@ -641,6 +654,8 @@ def main(argv: list[str] | None = None) -> int:
         ["  same, whole runs (CLI run time / peer run time per frame)", f2(r_peer_run), "", ""],
         ["  same, paired: both on every frame of one loop, alternating (median of per-frame "
          "ratios)", f2(r_paired), "", ""],
+        ["  fast preset (--fill biharmonic --curvature-guidance 0) / peer, paired",
+         f2(r_paired_fast), "", ""],
         [f"{workers_all} workers / 1 worker throughput (CLI run time)", f2(r_thr), ">= 1.7",
          ok(r_thr >= 1.7)],
         ["  same, wall time (Python start-up included)", f2(r_thr_wall), "", ""],

@@ -70,6 +70,9 @@ def test_tiny_run_end_to_end(tmp_path):
     paired = data["paired"]
     assert paired["frames"] == 4 and len(paired["peer"]) == 4 and min(paired["peer"]) > 0
     assert float(data["ratios"][next(k for k in data["ratios"] if "paired" in k)]) > 0
+    fast = data["paired_fast"]
+    assert fast["frames"] == 4 and len(fast["peer"]) == 4
+    assert float(data["ratios"][next(k for k in data["ratios"] if "fast preset" in k)]) > 0
     for runs in data["loops"].values():
         for r in runs:
             assert r["frames"] == 4 and len(r["total"]) == 4 and r["rss_mb"] > 0

@@ -800,6 +800,7 @@ def dent_zone(
 
 
 def _mask(index: np.ndarray, n: int) -> np.ndarray:
+    """(n,) bool, True at ``index``."""
     out = np.zeros(n, dtype=bool)
     out[index] = True
     return out

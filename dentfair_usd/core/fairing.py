@@ -906,18 +906,19 @@ def converged_fill(
     """
     sub, tris, tri_w, pat = (region.topology, region.fem_triangles, region.fem_weights,
                              region.fem_pattern)
-    rel = np.zeros(len(points)) if hold is None else np.asarray(hold, dtype=np.float64)
-    if fill != "auto":
+    if fill == "auto":
+        iso = diffusion_tensors(np.zeros_like(normals), np.zeros(len(points)), normals, 1.0)
+        (stiff, k_iso), mass = stiffness_matrices(points, tris, tri_w, [tensors, iso], pat)
+    else:
         stiff, mass = anisotropic_stiffness(points, tris, tri_w, tensors, pat)
-        if fill == "curvature":
-            return curvature_fill(stiff, mass, points, free, sub, tensors, tris, tri_w,
-                                  pattern=pat, hold=rel * mass / length**2)
-        order = 1 if fill == "chord" else 2
-        return solve_fairing(stiff, mass, points, free, order,
-                             rel * mass / length ** (2 * order))
-    iso = diffusion_tensors(np.zeros_like(normals), np.zeros(len(points)), normals, 1.0)
-    (stiff, k_iso), mass = stiffness_matrices(points, tris, tri_w, [tensors, iso], pat)
-    hold1, hold2 = rel * mass / length**2, rel * mass / length**4
+    rel = np.zeros(len(points)) if hold is None else np.asarray(hold, dtype=np.float64)
+    hold1, hold2 = rel * mass / length**2, rel * mass / length**4  # for systems of order 1, 2
+    if fill == "curvature":
+        return curvature_fill(stiff, mass, points, free, sub, tensors, tris, tri_w,
+                              pattern=pat, hold=hold1)
+    if fill != "auto":
+        return (solve_fairing(stiff, mass, points, free, 1, hold1) if fill == "chord"
+                else solve_fairing(stiff, mass, points, free, 2, hold2))
     candidates = [
         solve_fairing(stiff, mass, points, free, 2, hold2),
         solve_fairing(k_iso, mass, points, free, 2, hold2),

@@ -1057,8 +1057,15 @@ def dentfair_frame(
         fixed = p_in + normal_part(fixed - p_in, fixed, sub)
     else:
         tensors = diffusion_tensors(directions, coherence, normals, options.anisotropy)
-        solved = converged_fill(p, p_in, free, region, tensors, normals, options.fill, hold,
-                                sigma * h)
+        # On a denoised surface the residual noise dominates the judge of fill="auto": the
+        # isotropic fill smooths it inside the zone and looks the more even while it sags
+        # (noisy necks 0.36-0.45 against 0.17-0.32 with the anisotropic fill). Measured with
+        # the anisotropic fill for every denoised region: noisy sweep necks 0.385 -> 0.366 on
+        # average (23 lower by > 0.01, 11 higher, by up to 0.05), noisy sheets 0.594 -> 0.559
+        # (12 lower, none higher); the noisy spheres, ridges and irregular sheet rise by
+        # 0.005-0.034.
+        fill = "biharmonic" if denoised and options.fill == "auto" else options.fill
+        solved = converged_fill(p, p_in, free, region, tensors, normals, fill, hold, sigma * h)
         weight = envelope_weight(e, options.envelope_sweeps)
         fixed = p_in + weight[:, None] * (normal_part(solved - p_in, solved, sub) + slide)
 

@@ -59,7 +59,8 @@ class DentFairOptions:
         (default): computes the anisotropic and isotropic biharmonic fills, and when the
         isotropic one is the smoother of the two also two isotropic curvature fills (carrying
         the operator's own curvature and the quadric fit's), and keeps the one whose mean
-        curvature varies least over the fill.
+        curvature varies least over the fill; on a denoised region (see ``denoise``) it takes
+        the anisotropic biharmonic fill, since residual noise misleads that judge.
     envelope_sweeps : int >= 1
         In the converged fast path, the envelope acts as eq. 3's step over this many sweeps:
         a vertex gets ``1 - (1 - e)^n`` of the correction (1: exactly ``e``).

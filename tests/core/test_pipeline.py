@@ -135,6 +135,17 @@ def test_noise_is_not_taken_for_valleys(neck):
     assert after < 0.5 * before
 
 
+def test_auto_fill_on_a_denoised_region_is_the_anisotropic_fill(neck):
+    """Residual noise misleads the judge of fill="auto" (it picked the sagging isotropic fill
+    on noisy necks): on a denoised region auto is the anisotropic biharmonic fill."""
+    rng = np.random.default_rng(7)
+    noisy = neck.dented + rng.normal(0.0, 0.007, neck.dented.shape) * (neck.envelope > 0)[:, None]
+    auto = remove_dents(noisy, neck.counts, neck.indices, neck.envelope)
+    aniso = remove_dents(noisy, neck.counts, neck.indices, neck.envelope, fill="biharmonic")
+    np.testing.assert_array_equal(auto, aniso)
+    assert normal_residual_ratio(neck, auto) < 0.5
+
+
 @pytest.mark.parametrize("triangles", [False, True])
 def test_noisy_result_keeps_corner_angles_closer_to_the_truth_than_the_input(triangles):
     """Noise moves vertices along the surface too; the result must not keep (or add to) that."""

@@ -287,6 +287,22 @@ def test_curvature_fill_is_exact_on_a_clean_sphere_and_fills_a_dent():
     assert np.abs(np.linalg.norm(x[free], axis=1) - 1).max() < 0.5 * before
 
 
+def test_curvature_fill_hold_moves_between_free_and_fixed():
+    from dentfair_usd.core.fairing import curvature_fill
+
+    p, d, topo, free, tris, w, iso = _sphere_patch()
+    kd, md = anisotropic_stiffness(d, tris, w, iso)
+    x_free = curvature_fill(kd, md, d, free, topo, iso, tris, w)
+    np.testing.assert_array_equal(
+        curvature_fill(kd, md, d, free, topo, iso, tris, w, hold=np.zeros(len(d))), x_free)
+    moves = [np.abs(curvature_fill(kd, md, d, free, topo, iso, tris, w,
+                                   hold=np.where(free, h, 0.0)) - d).max()
+             for h in (1.0, 1e3, 1e12)]
+    free_move = np.abs(x_free - d).max()
+    assert free_move > moves[0] > moves[1] > moves[2]
+    assert moves[2] < 1e-6 * free_move
+
+
 def test_fill_scores_prefer_the_even_fill_and_drop_diverging_ones():
     from dentfair_usd.core.fairing import fill_scores, move_bound
 

@@ -861,9 +861,7 @@ def _connected_to(mask: np.ndarray, seeds: np.ndarray, adjacency: sp.csr_matrix)
     """The part of ``mask`` (which holds the seeds) connected to a seed through ``mask``."""
     idx = np.flatnonzero(mask)
     _, label = connected_components(adjacency[idx][:, idx], directed=False)
-    keep = np.zeros(mask.size, dtype=bool)
-    keep[idx[np.isin(label, label[np.searchsorted(idx, seeds)])]] = True
-    return keep
+    return _mask(idx[np.isin(label, label[np.searchsorted(idx, seeds)])], mask.size)
 
 
 def converged_fill(
@@ -1024,8 +1022,7 @@ def dentfair_frame(
     frames = TangentFrames(normals, sub.umbrella_rows, sub.umbrella_indices)
     z_seed = directions_to_field(seed_dirs, frames.b1[seeds], frames.b2[seeds])
     field, ring = propagate_directions(frames, m, seeds, z_seed)
-    locked = np.zeros(m, dtype=bool)
-    locked[seeds] = True
+    locked = _mask(seeds, m)
     guide = None
     if options.curvature_guidance > 0:
         spread = k1 - k2

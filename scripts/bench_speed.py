@@ -254,10 +254,10 @@ def child_loop(kind: str, input_path: str, output: str, frames: str, method: str
     """Run one loop over ``frames`` and return its timings (seconds).
 
     ``kind``: ``io`` (points written back unchanged), ``peer`` (trimesh), ``product``
-    (``DentFairer`` with ``method``), or ``paired``: the peer and the product on every frame of
-    one loop, in alternating order, the product's points written (``compute`` is then the
-    product's and ``peer`` the peer's time per frame), so that their ratio is taken under the
-    same machine state frame by frame.
+    (``DentFairer`` with ``method``; ``"fast"`` stands for ``FAST_PRESET``), or ``paired``:
+    the peer and the product on every frame of one loop, in alternating order, the product's
+    points written (``compute`` is then the product's and ``peer`` the peer's time per frame),
+    so that their ratio is taken under the same machine state frame by frame.
     """
     t_start = time.perf_counter()
     import dentfair_usd.usd  # noqa: F401  (schema; pread for crate files, as the CLI does)

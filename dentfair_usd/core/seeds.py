@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
-__all__ = ["graph_average", "select_seeds"]
+__all__ = ["GraphSmoother", "curvature_background", "graph_average", "select_seeds"]
 
 
 def graph_average(values: np.ndarray, adjacency: sp.csr_matrix, rings: int) -> np.ndarray:
@@ -30,6 +31,90 @@ def graph_average(values: np.ndarray, adjacency: sp.csr_matrix, rings: int) -> n
     for _ in range(int(rings)):
         out = avg @ out
     return out
+
+
+class GraphSmoother:
+    """Screened Poisson smoothing over a graph, ``(D + 1 + L^2 (D - A)) b = (D + 1) v``.
+
+    Its kernel decays over about ``L`` rings, and it keeps a constant ``v`` as it is. The
+    system depends on the topology only: its factors are built once per length of a geometric
+    grid ``base * ratio^j`` and reused for every frame; other lengths interpolate linearly
+    between the two nearest grid lengths, so the result is continuous in ``L``.
+
+    Parameters
+    ----------
+    adjacency : (M, M) sparse, symmetric 0/1 umbrella graph ``A`` (``D`` its degrees)
+    base : float > 0
+        The grid's shortest length, in rings; shorter lengths use it.
+    ratio : float > 1
+    """
+
+    def __init__(self, adjacency: sp.csr_matrix, base: float = 6.0, ratio: float = 1.5) -> None:
+        self.adjacency = adjacency.tocsr()
+        self.base, self.ratio = float(base), float(ratio)
+        self.weight = np.asarray(self.adjacency.sum(axis=1)).ravel() + 1.0  # D + 1
+        self._factors: dict[int, spla.SuperLU] = {}
+
+    def _factor(self, j: int) -> spla.SuperLU:
+        if j not in self._factors:
+            l2 = (self.base * self.ratio**j) ** 2
+            system = sp.diags(self.weight + l2 * (self.weight - 1.0)) - l2 * self.adjacency
+            self._factors[j] = spla.splu(system.tocsc(), permc_spec="MMD_AT_PLUS_A",
+                                         diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+        return self._factors[j]
+
+    def __call__(self, values: np.ndarray, length: float) -> np.ndarray:
+        """Smooth ``values`` (M,) or (M, C) over ``length`` rings; float64, same shape."""
+        v = self.weight.reshape((-1,) + (1,) * (np.ndim(values) - 1)) * values
+        j = max(np.log(max(length, self.base) / self.base) / np.log(self.ratio), 0.0)
+        lo = int(np.floor(j))
+        t = j - lo
+        out = self._factor(lo).solve(v)
+        if t > 1e-12:
+            out = (1.0 - t) * out + t * self._factor(lo + 1).solve(v)
+        return out
+
+
+def curvature_background(
+    curvature: np.ndarray, smoother: GraphSmoother, length: float,
+    iterations: int = 3, cut: float = 2.0, prior: np.ndarray | None = None,
+) -> np.ndarray:
+    """The curvature the surface has under a dent, varying slowly over the region.
+
+    A robust local mean: the smoothed curvature of the vertices within ``cut`` robust standard
+    deviations of the current estimate, normalised by the smoothed weights (normalised
+    convolution), repeated from the region's median. A dent's valley is an outlier of it, so
+    it neither feeds it nor is smoothed into it, while the curvature of a wave or a bend under
+    the dent is followed. On a constant background (a plane, a sphere, a cylinder) it is that
+    constant, the median the seed test used alone.
+
+    Parameters
+    ----------
+    curvature : (M,) float
+    smoother : GraphSmoother of the same vertices
+    length : float
+        Smoothing length in rings.
+    iterations : int >= 0
+    cut : float > 0
+    prior : (M,) float in [0, 1], optional
+        Weight of each vertex in the average (0 leaves it out, such as a located dent).
+
+    Returns
+    -------
+    (M,) float64
+    """
+    k = np.asarray(curvature, dtype=np.float64)
+    prior = np.ones_like(k) if prior is None else np.asarray(prior, dtype=np.float64)
+    b = np.full_like(k, np.median(k) if k.size else 0.0)
+    for _ in range(int(iterations)):
+        d = k - b
+        spread = 1.4826 * np.median(np.abs(d - np.median(d)))
+        w = prior * (np.abs(d) <= cut * spread)
+        if spread <= 0 or not w.any():
+            break
+        num, den = smoother(np.stack([w * k, w], axis=1), length).T
+        b = np.where(den > 1e-12, num / np.maximum(den, 1e-12), b)
+    return b
 
 
 def select_seeds(

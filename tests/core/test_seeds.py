@@ -1,8 +1,15 @@
 import numpy as np
 
+from dentfair_usd.core import synthetic
 from dentfair_usd.core.curvature import fast_curvature
 from dentfair_usd.core.normals import vertex_normals
-from dentfair_usd.core.seeds import graph_average, select_seeds
+from dentfair_usd.core.seeds import (
+    GraphSmoother,
+    curvature_background,
+    graph_average,
+    select_seeds,
+)
+from dentfair_usd.core.topology import MeshTopology
 
 from .conftest import dented_cylinder
 
@@ -57,3 +64,61 @@ def test_isolated_noise_spikes_are_not_seeds(neck):
 def test_graph_average_preserves_constants(neck):
     v = np.full(neck.topo.n_vertices, 2.5)
     np.testing.assert_allclose(graph_average(v, neck.topo.adjacency, 3), 2.5)
+
+
+def _strip(n=80, width=9):
+    """A ``width`` x ``n`` grid graph (a strip along x) and the vertices' x."""
+    p, c, i = synthetic.sheet(n, width, 1.0)
+    topo = MeshTopology(len(p), c, i)
+    return topo.adjacency, np.round((p[:, 0] + 0.5) * (n - 1)).astype(int)
+
+
+def test_graph_smoother_keeps_constants_and_spreads_a_spike_over_its_length():
+    adj, x = _strip()
+    sm = GraphSmoother(adj, base=3.0)
+    np.testing.assert_allclose(sm(np.full(adj.shape[0], 2.5), 7.0), 2.5, rtol=1e-12)
+    spike = (x == 40).astype(float)
+    spread = []
+    for length in (3.0, 9.0):
+        out = sm(spike, length)
+        assert out.max() < 1.0 and out.min() >= -1e-12
+        w = out / out.sum()
+        spread.append(np.sqrt((w * (x - 40.0) ** 2).sum()))
+    assert 2.0 * spread[0] < spread[1]  # three times the length, about three times as wide
+
+
+def test_graph_smoother_is_continuous_in_length_between_grid_lengths():
+    adj, x = _strip()
+    sm = GraphSmoother(adj, base=3.0, ratio=1.5)
+    v = np.sin(x / 5.0)
+    on_grid = sm(v, 4.5)  # 3 * 1.5
+    for eps in (1e-6, -1e-6):
+        np.testing.assert_allclose(sm(v, 4.5 + eps), on_grid, atol=1e-6)
+    # In between, the result lies between its two grid neighbours.
+    lo, hi, mid = sm(v, 4.5), sm(v, 6.75), sm(v, 5.5)
+    assert np.all(mid <= np.maximum(lo, hi) + 1e-12) and np.all(mid >= np.minimum(lo, hi) - 1e-12)
+
+
+def test_curvature_background_follows_a_trend_but_not_the_valley():
+    adj, x = _strip()
+    trend = 0.02 * (x - 40.0)  # the surface's own curvature, varying over the region
+    valley = 1.0 * np.exp(-0.5 * ((x - 40.0) / 2.0) ** 2)
+    k = trend + valley
+    b = curvature_background(k, GraphSmoother(adj, base=6.0), 6.0, prior=None)
+    # Away from the valley, and from the strip's ends, where a smoother bends a trend.
+    away = (np.abs(x - 40) > 12) & (np.abs(x - 40) < 28)
+    assert np.abs(b - trend)[away].max() < 0.05
+    # The valley's core is an outlier, so it survives nearly whole (a plain smoothing of the same
+    # length keeps 0.44 of it; its tails, within the cut, leak in), where the median matches the
+    # trend at the region's middle only.
+    peak = (k - b)[x == 40]
+    assert np.all((peak > 0.8) & (peak < 1.05))
+    assert np.abs((k - np.median(k)) - valley)[away].max() > 0.2
+
+
+def test_curvature_background_prior_leaves_out_vertices():
+    adj, x = _strip()
+    k = np.where(x < 40, 0.0, 1.0)
+    sm = GraphSmoother(adj, base=6.0)
+    b = curvature_background(k, sm, 6.0, iterations=1, cut=10.0, prior=(x < 40).astype(float))
+    np.testing.assert_allclose(b, 0.0, atol=1e-12)  # only the zeros fed it

@@ -19,7 +19,7 @@ from collections.abc import Sequence
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from scipy.sparse.csgraph import connected_components
+from scipy.sparse.csgraph import connected_components, dijkstra
 
 from .curvature import fast_curvature, principal_curvatures
 from .directions import (
@@ -31,7 +31,7 @@ from .directions import (
 )
 from .normals import vertex_normals
 from .options import DentFairOptions
-from .seeds import graph_average, select_seeds
+from .seeds import GraphSmoother, curvature_background, graph_average, select_seeds
 from .smoothing import taubin_smooth, umbrella_operator
 from .topology import MeshTopology
 
@@ -102,6 +102,8 @@ class Region:
         )
         self.fem_triangles, self.fem_weights = fem_triangles(t)
         self.fem_pattern = fem_pattern(self.fem_triangles, t.n_vertices)
+        # Factors are built on first use, once per smoothing length of its grid.
+        self.smoother = GraphSmoother(self.region_adjacency, BACKGROUND_LENGTH)
 
 
 def _face_ring(topo: MeshTopology, mask: np.ndarray) -> np.ndarray:
@@ -799,6 +801,110 @@ def dent_zone(
     return np.maximum(member, (grow - full) * _dilate(member, adjacency, reached)), sigma
 
 
+# The surface's own curvature under a dent (curvature_excess) is averaged over at least
+# BACKGROUND_LENGTH rings, and over BACKGROUND_PER_WIDTH times the dent's half-maximum radius,
+# away from the BACKGROUND_HOLE radii around the dent. On a denoised surface over at least
+# NOISY_BACKGROUND_LENGTH rings: residual noise is correlated over a few rings and the valley is
+# only a few noise spreads deep, so a shorter average follows both.
+BACKGROUND_LENGTH = 6.0
+NOISY_BACKGROUND_LENGTH = 15.0
+BACKGROUND_PER_WIDTH = 2.5
+BACKGROUND_HOLE = 3.0
+
+
+def ring_distance(seeds: np.ndarray, adjacency: sp.csr_matrix) -> np.ndarray:
+    """(M,) int64 hop distance from the nearest seed, -1 where unreached."""
+    dist = dijkstra(adjacency, directed=False, indices=seeds, unweighted=True, min_only=True)
+    return np.where(np.isfinite(dist), dist, -1).astype(np.int64)
+
+
+def half_max_radius(
+    ring: np.ndarray, excess: np.ndarray, seeds: np.ndarray, adjacency: sp.csr_matrix,
+) -> float:
+    """Distance in rings from a valley's centre line to where its curvature excess halves.
+
+    The ring-mean excess is interpolated where it falls to half the seeds' median; the seed
+    band's half-width (:func:`band_half_width`) less one is added. Unlike the inflection that
+    :func:`dent_zone` reads, the half-maximum lies on the valley's steep inner slope, so a
+    curved surface under the dent (a wave, a bend) shifts it little. For a Gaussian
+    cross-section it is about 0.63 standard deviations.
+
+    Parameters
+    ----------
+    ring : (M,) int
+        Ring number from the seeds, -1 unreached.
+    excess : (M,) float
+        Curvature excess, of the seeds' sign at the seeds.
+    seeds : (S,) int
+    adjacency : (M, M) sparse
+
+    Returns
+    -------
+    float, in rings (the reached rings' count where the excess never halves).
+    """
+    reached = ring >= 0
+    peak = float(np.median(excess[seeds]))
+    e = np.sign(peak) * excess[reached]
+    mean = np.bincount(ring[reached], weights=e) / np.maximum(np.bincount(ring[reached]), 1)
+    half = 0.5 * abs(peak)
+    below = np.flatnonzero(mean[1:] <= half)
+    if below.size == 0:
+        return float(ring.max() + 1)
+    last = int(below[0])
+    r = last + (mean[last] - half) / max(mean[last] - mean[last + 1], 1e-300)
+    return band_half_width(seeds, adjacency) - 1.0 + r
+
+
+def curvature_excess(
+    curvature: np.ndarray, smoother: GraphSmoother, seed_kwargs: dict, denoised: bool,
+) -> np.ndarray:
+    """The fast curvature less the surface's own curvature under the dent (step 2, first part).
+
+    A dent on a wave or a bend sits on a curvature that varies over the region: measured
+    against the region's median, the valley is seeded only where the surface's own curvature
+    adds to it, and its profile never falls back to the median, so its width is misread (the
+    wave case: 8-14 seeds on a crest and a zone over the whole region, residual 1.35). Here a
+    first seed test against the median locates the valley; the background is
+    :func:`~dentfair_usd.core.seeds.curvature_background` over the vertices farther than
+    ``BACKGROUND_HOLE`` half-maximum radii (:func:`half_max_radius`) from those seeds, averaged
+    over ``BACKGROUND_PER_WIDTH`` radii or ``BACKGROUND_LENGTH`` rings, whichever is longer (a
+    shorter average follows a wide dent's own flanks). Without a first seed, or without a
+    vertex outside the hole, it is the median, as before.
+
+    Parameters
+    ----------
+    curvature : (M,) float
+        Fast curvature of the region's vertices.
+    smoother : GraphSmoother
+        Of the region's umbrella graph.
+    seed_kwargs : dict
+        Keyword arguments of the frame's :func:`~dentfair_usd.core.seeds.select_seeds` call.
+    denoised : bool
+        The surface was denoised (a longer average, ``NOISY_BACKGROUND_LENGTH``).
+
+    Returns
+    -------
+    (M,) float64
+    """
+    k = np.asarray(curvature, dtype=np.float64)
+    adjacency = smoother.adjacency
+    first, _ = select_seeds(k, adjacency, **seed_kwargs)
+    if first.size == 0:
+        # A background without a located valley invents seeds: on the dent-free noisy and
+        # clean meshes of the quality cases it seeded 12-525 vertices of a bent neck and of
+        # the bare wave, where the median seeds none.
+        return k - np.median(k)
+    ring = ring_distance(first, adjacency)
+    smoothed = graph_average(k, adjacency, seed_kwargs["smoothing"])
+    r50 = half_max_radius(ring, smoothed - np.median(smoothed), first, adjacency)
+    outside = np.where(ring >= 0, np.clip(ring - BACKGROUND_HOLE * r50, 0.0, 1.0), 1.0)
+    if not outside.any():
+        return k - np.median(k)
+    length = max(NOISY_BACKGROUND_LENGTH if denoised else BACKGROUND_LENGTH,
+                 BACKGROUND_PER_WIDTH * r50)
+    return k - curvature_background(k, smoother, length, prior=outside)
+
+
 def _mask(index: np.ndarray, n: int) -> np.ndarray:
     """(n,) bool, True at ``index``."""
     out = np.zeros(n, dtype=bool)
@@ -996,12 +1102,15 @@ def dentfair_frame(
     edges = sub.edges
     h = float(np.median(np.linalg.norm(p[edges[:, 0]] - p[edges[:, 1]], axis=1)))
     denoised = p is not p_in
-    seeds, kind = select_seeds(
-        k, region.region_adjacency, options.mode, options.seed_threshold,
-        options.curvature_smoothing + (2 if denoised else 0), floor=1e-3 / max(h, 1e-300),
+    seed_kwargs = dict(
+        mode=options.mode, threshold=options.seed_threshold,
+        smoothing=options.curvature_smoothing + (2 if denoised else 0),
+        floor=1e-3 / max(h, 1e-300),
         # Residual noise forms small blobs; a valley is a long curve of seeds.
         min_component=NOISY_MIN_COMPONENT if denoised else 3,
     )
+    k = curvature_excess(k, region.smoother, seed_kwargs, denoised)
+    seeds, kind = select_seeds(k, region.region_adjacency, **seed_kwargs)
     if seeds.size == 0:
         if denoised:
             w = envelope_weight(e, options.envelope_sweeps)[:, None]

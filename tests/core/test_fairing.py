@@ -10,11 +10,14 @@ from dentfair_usd.core.fairing import (
     anisotropic_weights,
     band_half_width,
     blend,
+    curvature_excess,
     dent_zone,
     diffusion_tensors,
     explicit_fairing,
     factor_spd,
     fem_triangles,
+    half_max_radius,
+    ring_distance,
     solve_fairing,
     stiffness_matrices,
     zone_hold,
@@ -477,3 +480,68 @@ def test_is_noisy_and_denoise_only_the_given_rows(neck):
     assert np.array_equal(smooth[half:], noisy[half:])
     rough = lambda p: is_noisy(p, neck.topo, vertex_normals(p, neck.topo), half)  # noqa: E731
     assert not rough(smooth)
+
+
+def _strip_graph(n=120, width=9):
+    p, c, i = synthetic.sheet(n, width, 1.0)
+    topo = MeshTopology(len(p), c, i)
+    return topo.adjacency, np.round((p[:, 0] + 0.5) * (n - 1)).astype(int)
+
+
+def test_ring_distance_counts_hops_and_marks_unreached():
+    adj, x = _strip_graph(20, 3)
+    seeds = np.flatnonzero(x == 5)
+    ring = ring_distance(seeds, adj)
+    np.testing.assert_array_equal(ring, np.abs(x - 5))
+    cut = adj.tolil()
+    cut[:, x == 10] = 0
+    cut[x == 10, :] = 0
+    ring = ring_distance(seeds, cut.tocsr())
+    assert np.all(ring[x > 10] == -1) and np.all(ring[x == 10] == -1)
+
+
+def test_half_max_radius_scales_with_the_valley_and_ignores_a_trend():
+    adj, x = _strip_graph()
+    seeds = np.flatnonzero(x == 60)
+    ring = ring_distance(seeds, adj)
+    r = {}
+    for sigma in (4.0, 8.0):
+        profile = np.exp(-0.5 * ((x - 60.0) / sigma) ** 2)  # half height at 1.18 sigma
+        r[sigma] = half_max_radius(ring, profile, seeds, adj)
+        # Plus half a ring: a one-vertex seed band's half-width less one.
+        assert abs(r[sigma] - (1.18 * sigma + 0.5)) < 0.6
+        # A trend across the valley moves the half-maximum little (the inflection it would
+        # move without bound once the trend keeps the profile above the median).
+        tilted = half_max_radius(ring, profile + 0.01 * (x - 60.0), seeds, adj)
+        assert abs(tilted - r[sigma]) < 0.15 * r[sigma]
+    assert 1.8 < r[8.0] / r[4.0] < 2.2
+
+
+def test_curvature_excess_seeds_a_wrinkle_along_a_wave():
+    """A wrinkle across a travelling wave: against the region's median only the stretch where
+    the wave's crest adds to it is seeded (8-14 seeds before); against the background the
+    wrinkle is seeded along its length, and nowhere else."""
+    from dentfair_usd.core.cases import ridge_sheet
+    from dentfair_usd.core.curvature import fast_curvature
+    from dentfair_usd.core.fairing import RegionCache
+    from dentfair_usd.core.seeds import select_seeds
+
+    case = ridge_sheet(wavy=True, n_frames=2)
+    region = RegionCache(case.topology).get(case.envelope > 0)
+    nr = region.n_region
+    on = np.flatnonzero(np.linalg.norm(case.dented[1] - case.truth[1], axis=1) > 0.02)
+    kw = dict(mode="wrinkle", threshold=3.0, smoothing=2, floor=1e-3 / 0.05, min_component=3)
+    found = {}
+    for name, pts in (("dented", case.dented[1]), ("bare wave", case.truth[1])):
+        p = pts[region.vertices]
+        k = fast_curvature(p, region.topology, vertex_normals(p, region.topology))[:nr]
+        excess = curvature_excess(k, region.smoother, kw, denoised=False)
+        found[name] = (select_seeds(k, region.region_adjacency, **kw)[0],
+                       select_seeds(excess, region.region_adjacency, **kw)[0], k, excess)
+    median_seeds, seeds, _, _ = found["dented"]
+    assert np.all(np.isin(region.vertices[seeds], on))
+    assert seeds.size >= 3 * median_seeds.size
+    # The bare wave has no first seed, so its excess is over the median, and no seed follows.
+    none_, none2, k, excess = found["bare wave"]
+    assert none_.size == 0 and none2.size == 0
+    np.testing.assert_array_equal(excess, k - np.median(k))

@@ -3,6 +3,7 @@ import pytest
 
 from dentfair_usd import DentFairer, remove_dents
 from dentfair_usd.core.normals import vertex_normals
+from dentfair_usd.core.options import DentFairOptions
 
 from .conftest import dented_cylinder, normal_residual_ratio
 
@@ -190,3 +191,20 @@ def test_a_migrating_dent_does_not_pop(name):
     assert metrics.temporal_jitter_ratio(fixed, case.truth, case.dented, case.envelope) <= 1.0
     assert metrics.normal_residual_ratio(fixed, case.truth, case.dented, case.envelope,
                                          case.topology) < 0.2
+
+
+@pytest.mark.parametrize("triangles", [False, True])
+def test_a_wrinkle_on_a_wave_is_removed_and_the_wave_kept(triangles):
+    """Issue 4's wavy case: a wrinkle across a travelling wave. Against the region's median
+    only the crest's stretch of it was seeded and the zone took the whole region, flattening
+    the wave: residual 1.41, worse than the input. Against the background curvature: 0.20-0.23."""
+    from dentfair_usd.core import metrics
+    from dentfair_usd.core.cases import ridge_sheet
+
+    case = ridge_sheet(triangles=triangles, wavy=True, n_frames=4)
+    fairer = DentFairer(case.face_vertex_counts, case.face_vertex_indices, case.n_vertices,
+                        DentFairOptions(mode="wrinkle"))
+    fixed = np.stack([fairer.fix(d, case.envelope).points for d in case.dented])
+    assert metrics.normal_residual_ratio(fixed, case.truth, case.dented, case.envelope,
+                                         case.topology) < 0.3
+    assert metrics.temporal_jitter_ratio(fixed, case.truth, case.dented, case.envelope) <= 1.0

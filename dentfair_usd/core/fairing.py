@@ -868,8 +868,9 @@ def curvature_excess(
     :func:`~dentfair_usd.core.seeds.curvature_background` over the vertices farther than
     ``BACKGROUND_HOLE`` half-maximum radii (:func:`half_max_radius`) from those seeds, averaged
     over ``BACKGROUND_PER_WIDTH`` radii or ``BACKGROUND_LENGTH`` rings, whichever is longer (a
-    shorter average follows a wide dent's own flanks). Without a first seed, or without a
-    vertex outside the hole, it is the median, as before.
+    shorter average follows a wide dent's own flanks). Without a vertex outside the hole, and
+    on a clean surface without a first seed, it is the median, as before; on a denoised
+    surface without a first seed it is the background over the whole region.
 
     Parameters
     ----------
@@ -889,11 +890,14 @@ def curvature_excess(
     k = np.asarray(curvature, dtype=np.float64)
     adjacency = smoother.adjacency
     first, _ = select_seeds(k, adjacency, **seed_kwargs)
-    if first.size == 0:
-        # A background without a located valley invents seeds: on the dent-free noisy and
-        # clean meshes of the quality cases it seeded 12-525 vertices of a bent neck and of
-        # the bare wave, where the median seeds none.
+    if first.size == 0 and not denoised:
+        # On a clean surface a background without a located valley invents seeds: it seeded
+        # 12-525 vertices of dent-free meshes (a bent neck, the bare wave), the median none.
         return k - np.median(k)
+    if first.size == 0:
+        # On a denoised one the long average invents none (72 noisy dent-free runs of the
+        # quality meshes), and a wrinkle on a wave may be seeded only against it.
+        return k - curvature_background(k, smoother, NOISY_BACKGROUND_LENGTH)
     ring = ring_distance(first, adjacency)
     smoothed = graph_average(k, adjacency, seed_kwargs["smoothing"])
     r50 = half_max_radius(ring, smoothed - np.median(smoothed), first, adjacency)

@@ -208,3 +208,18 @@ def test_a_wrinkle_on_a_wave_is_removed_and_the_wave_kept(triangles):
     assert metrics.normal_residual_ratio(fixed, case.truth, case.dented, case.envelope,
                                          case.topology) < 0.3
     assert metrics.temporal_jitter_ratio(fixed, case.truth, case.dented, case.envelope) <= 1.0
+
+
+def test_a_wrinkle_on_a_noisy_wave_is_seeded_against_the_background():
+    """With noise, some frames of the wave get no seed against the median; on a denoised
+    surface the background is then taken over the whole region (4 frames, triangles: 0.752
+    without it, 1.086 before the background, 0.306 with it)."""
+    from dentfair_usd.core import metrics
+    from dentfair_usd.core.cases import ridge_sheet
+
+    case = ridge_sheet(triangles=True, wavy=True, n_frames=4, noisy=True)
+    fairer = DentFairer(case.face_vertex_counts, case.face_vertex_indices, case.n_vertices,
+                        DentFairOptions(mode="wrinkle"))
+    fixed = np.stack([fairer.fix(d, case.envelope).points for d in case.dented])
+    assert metrics.normal_residual_ratio(fixed, case.truth, case.dented, case.envelope,
+                                         case.topology) < 0.5

@@ -31,7 +31,13 @@ from .directions import (
 )
 from .normals import vertex_normals
 from .options import DentFairOptions
-from .seeds import GraphSmoother, curvature_background, graph_average, select_seeds
+from .seeds import (
+    GraphSmoother,
+    UmbrellaGraph,
+    curvature_background,
+    graph_average,
+    select_seeds,
+)
 from .smoothing import taubin_smooth, umbrella_operator
 from .topology import MeshTopology
 
@@ -102,6 +108,7 @@ class Region:
         )
         self.fem_triangles, self.fem_weights = fem_triangles(t)
         self.fem_pattern = fem_pattern(self.fem_triangles, t.n_vertices)
+        self.graph = UmbrellaGraph(self.region_adjacency)
         # Factors are built on first use, once per smoothing length of its grid.
         self.smoother = GraphSmoother(self.region_adjacency, BACKGROUND_LENGTH)
 
@@ -856,7 +863,8 @@ def half_max_radius(
 
 
 def curvature_excess(
-    curvature: np.ndarray, smoother: GraphSmoother, seed_kwargs: dict, denoised: bool,
+    curvature: np.ndarray, graph: UmbrellaGraph, smoother: GraphSmoother, seed_kwargs: dict,
+    denoised: bool,
 ) -> np.ndarray:
     """The fast curvature less the surface's own curvature under the dent (step 2, first part).
 
@@ -876,8 +884,10 @@ def curvature_excess(
     ----------
     curvature : (M,) float
         Fast curvature of the region's vertices.
+    graph : UmbrellaGraph
+        The region's umbrella graph.
     smoother : GraphSmoother
-        Of the region's umbrella graph.
+        Of the same graph.
     seed_kwargs : dict
         Keyword arguments of the frame's :func:`~dentfair_usd.core.seeds.select_seeds` call.
     denoised : bool
@@ -888,8 +898,8 @@ def curvature_excess(
     (M,) float64
     """
     k = np.asarray(curvature, dtype=np.float64)
-    adjacency = smoother.adjacency
-    first, _ = select_seeds(k, adjacency, **seed_kwargs)
+    adjacency = graph.adjacency
+    first, _ = select_seeds(k, graph, **seed_kwargs)
     if first.size == 0 and not denoised:
         # On a clean surface a background without a located valley invents seeds: it seeded
         # 12-525 vertices of dent-free meshes (a bent neck, the bare wave), the median none.
@@ -899,7 +909,7 @@ def curvature_excess(
         # quality meshes), and a wrinkle on a wave may be seeded only against it.
         return k - curvature_background(k, smoother, NOISY_BACKGROUND_LENGTH)
     ring = ring_distance(first, adjacency)
-    smoothed = graph_average(k, adjacency, seed_kwargs["smoothing"])
+    smoothed = graph_average(k, graph, seed_kwargs["smoothing"])
     r50 = half_max_radius(ring, smoothed - np.median(smoothed), first, adjacency)
     outside = np.where(ring >= 0, np.clip(ring - BACKGROUND_HOLE * r50, 0.0, 1.0), 1.0)
     if not outside.any():
@@ -1113,8 +1123,8 @@ def dentfair_frame(
         # Residual noise forms small blobs; a valley is a long curve of seeds.
         min_component=NOISY_MIN_COMPONENT if denoised else 3,
     )
-    k = curvature_excess(k, region.smoother, seed_kwargs, denoised)
-    seeds, kind = select_seeds(k, region.region_adjacency, **seed_kwargs)
+    k = curvature_excess(k, region.graph, region.smoother, seed_kwargs, denoised)
+    seeds, kind = select_seeds(k, region.graph, **seed_kwargs)
     if seeds.size == 0:
         if denoised:
             w = envelope_weight(e, options.envelope_sweeps)[:, None]
@@ -1148,7 +1158,7 @@ def dentfair_frame(
     coherence = np.abs(field)
 
     # The unknowns: the dent's zone inside the region.
-    ks = graph_average(k, region.region_adjacency,
+    ks = graph_average(k, region.graph,
                        options.curvature_smoothing + (NOISY_ZONE_SMOOTHING if denoised else 0))
     sign = 1 if kind[0] > 0 else -1
     membership = np.zeros(m)

@@ -2,20 +2,63 @@
 
 from __future__ import annotations
 
+from functools import cached_property
+
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-__all__ = ["GraphSmoother", "curvature_background", "graph_average", "select_seeds"]
+__all__ = [
+    "GraphSmoother", "UmbrellaGraph", "curvature_background", "graph_average", "select_seeds",
+]
 
 
-def graph_average(values: np.ndarray, adjacency: sp.csr_matrix, rings: int) -> np.ndarray:
+class UmbrellaGraph:
+    """An umbrella graph and the operators the seed step derives from it, each built once.
+
+    A region's graph is fixed for all frames, so its averaging operator and two-ring mask are
+    cached here rather than rebuilt on every call.
+
+    Parameters
+    ----------
+    adjacency : (M, M) sparse, symmetric 0/1 umbrella graph
+    """
+
+    def __init__(self, adjacency: sp.spmatrix) -> None:
+        self.adjacency = sp.csr_matrix(adjacency)
+
+    @cached_property
+    def closed(self) -> sp.csr_matrix:
+        """(M, M) the umbrella with each vertex itself."""
+        return (self.adjacency + sp.identity(self.adjacency.shape[0], format="csr")).tocsr()
+
+    @cached_property
+    def average(self) -> sp.csr_matrix:
+        """(M, M) row-normalised :attr:`closed`: the mean over each closed umbrella."""
+        inv = 1.0 / np.asarray(self.closed.sum(axis=1)).ravel()
+        return (sp.diags(inv) @ self.closed).tocsr()
+
+    @cached_property
+    def two_ring(self) -> sp.csr_matrix:
+        """(M, M) 0/1 mask of each vertex's closed two-ring (not path counts)."""
+        two = (self.closed @ self.closed).tocsr()
+        two.data[:] = 1.0
+        return two
+
+
+def _graph(graph: UmbrellaGraph | sp.spmatrix) -> UmbrellaGraph:
+    return graph if isinstance(graph, UmbrellaGraph) else UmbrellaGraph(graph)
+
+
+def graph_average(
+    values: np.ndarray, graph: UmbrellaGraph | sp.spmatrix, rings: int,
+) -> np.ndarray:
     """Average a per-vertex field over its closed umbrella ``rings`` times.
 
     Parameters
     ----------
     values : (M,) or (M, C) float
-    adjacency : (M, M) sparse, symmetric 0/1 umbrella graph
+    graph : UmbrellaGraph, or its (M, M) sparse symmetric 0/1 adjacency
     rings : int >= 0
 
     Returns
@@ -25,9 +68,7 @@ def graph_average(values: np.ndarray, adjacency: sp.csr_matrix, rings: int) -> n
     out = np.asarray(values, dtype=np.float64)
     if rings <= 0:
         return out.copy()
-    closed = (adjacency + sp.identity(adjacency.shape[0], format="csr")).tocsr()
-    inv = 1.0 / np.asarray(closed.sum(axis=1)).ravel()
-    avg = (sp.diags(inv) @ closed).tocsr()
+    avg = _graph(graph).average
     for _ in range(int(rings)):
         out = avg @ out
     return out
@@ -119,7 +160,7 @@ def curvature_background(
 
 def select_seeds(
     curvature: np.ndarray,
-    adjacency: sp.csr_matrix,
+    graph: UmbrellaGraph | sp.spmatrix,
     mode: str = "dent",
     threshold: float = 3.0,
     smoothing: int = 2,
@@ -138,7 +179,7 @@ def select_seeds(
     ----------
     curvature : (M,) float
         Fast curvature of the region's vertices (positive concave, see ``curvature``).
-    adjacency : (M, M) sparse
+    graph : UmbrellaGraph, or its (M, M) sparse adjacency
         The region's umbrella graph.
     mode : {"dent", "wrinkle", "both"}
         Dents seek concave valleys (high positive curvature), wrinkles convex ridges.
@@ -165,16 +206,16 @@ def select_seeds(
     """
     from scipy.sparse.csgraph import connected_components
 
-    k = graph_average(curvature, adjacency, smoothing)
+    graph = _graph(graph)
+    adjacency = graph.adjacency
+    k = graph_average(curvature, graph, smoothing)
     med = np.median(k)
     dev = k - med
     spread = 1.4826 * np.median(np.abs(dev))
     cut = max(threshold * spread, floor)
     signs = {"dent": (1,), "wrinkle": (-1,), "both": (1, -1)}[mode]
-    local = graph_average(curvature, adjacency, min(smoothing, 1)) - med
-    closed = (adjacency + sp.identity(adjacency.shape[0], format="csr")).tocsr()
-    two = (closed @ closed).tocsr()
-    two.data[:] = 1.0  # a 0/1 two-ring mask, not path counts
+    local = graph_average(curvature, graph, min(smoothing, 1)) - med
+    two = graph.two_ring
     seeds, kinds = [], []
     for s in signs:
         excess = np.maximum(s * local, 0.0)

@@ -535,7 +535,7 @@ def test_curvature_excess_seeds_a_wrinkle_along_a_wave():
     for name, pts in (("dented", case.dented[1]), ("bare wave", case.truth[1])):
         p = pts[region.vertices]
         k = fast_curvature(p, region.topology, vertex_normals(p, region.topology))[:nr]
-        excess = curvature_excess(k, region.smoother, kw, denoised=False)
+        excess = curvature_excess(k, region.graph, region.smoother, kw, denoised=False)
         found[name] = (select_seeds(k, region.region_adjacency, **kw)[0],
                        select_seeds(excess, region.region_adjacency, **kw)[0], k, excess)
     median_seeds, seeds, _, _ = found["dented"]

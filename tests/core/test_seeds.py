@@ -5,6 +5,7 @@ from dentfair_usd.core.curvature import fast_curvature
 from dentfair_usd.core.normals import vertex_normals
 from dentfair_usd.core.seeds import (
     GraphSmoother,
+    UmbrellaGraph,
     curvature_background,
     graph_average,
     select_seeds,
@@ -122,3 +123,21 @@ def test_curvature_background_prior_leaves_out_vertices():
     sm = GraphSmoother(adj, base=6.0)
     b = curvature_background(k, sm, 6.0, iterations=1, cut=10.0, prior=(x < 40).astype(float))
     np.testing.assert_allclose(b, 0.0, atol=1e-12)  # only the zeros fed it
+
+
+def test_umbrella_graph_caches_the_operators_the_seed_step_uses(neck):
+    from scipy.sparse.csgraph import shortest_path
+
+    adj, _ = _strip(12, 5)
+    g = UmbrellaGraph(adj)
+    np.testing.assert_allclose(np.asarray(g.average.sum(axis=1)).ravel(), 1.0)
+    hops = shortest_path(adj, unweighted=True)
+    np.testing.assert_array_equal(g.two_ring.toarray(), (hops <= 2).astype(float))
+    assert g.average is g.average  # built once
+    v = np.random.default_rng(1).normal(size=adj.shape[0])
+    np.testing.assert_array_equal(graph_average(v, g, 3), graph_average(v, adj, 3))
+    n = vertex_normals(neck.dented, neck.topo)
+    k = fast_curvature(neck.dented, neck.topo, n)
+    for a, b in zip(select_seeds(k, UmbrellaGraph(neck.topo.adjacency), floor=0.03),
+                    select_seeds(k, neck.topo.adjacency, floor=0.03), strict=True):
+        np.testing.assert_array_equal(a, b)

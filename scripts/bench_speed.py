@@ -31,6 +31,9 @@ Measurements, each in a fresh subprocess (so peak RSS is that run's alone; it is
   so the machine's speed drifting between them moves their ratio; the paired one is immune.
 - ``paired, fast preset``: the same with ``--fill biharmonic --curvature-guidance 0`` (one
   fill, no judging, no guidance fit), the cheapest converged setting, for comparison only.
+- ``paired`` scaling (ratio rows): the product on the base stage and on ``region x2`` (or
+  ``mesh x2``) on every frame of one loop, alternating which goes first, each read and written;
+  the median of the per-frame ratios, beside the ratio of the two loops' medians.
 - ``dentfair CLI``: the real command line, ``python -m dentfair_usd fix ... --workers N``, on
   1 worker and on all cores; the run time it prints (``Processed N frame(s) in X s``: stage open,
   set-up, frames, commit; not Python start-up) and the wall time, both per frame.
@@ -64,6 +67,7 @@ run failed.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime
 import json
 import math
@@ -250,15 +254,21 @@ def _compute(kind: str, reader, plan, counts: np.ndarray, indices: np.ndarray): 
     return compute
 
 
-def child_loop(kind: str, input_path: str, output: str, frames: str, method: str) -> dict:
+def child_loop(kind: str, input_path: str, output: str, frames: str, method: str,
+               other: str | None = None) -> dict:
     """Run one loop over ``frames`` and return its timings (seconds).
 
     ``kind``: ``io`` (points written back unchanged), ``peer`` (trimesh), ``product``
     (``DentFairer`` with ``method``; ``"fast"`` stands for ``FAST_PRESET``), or ``paired``:
     the peer and the product on every frame of one loop, in alternating order, the product's
     points written (``compute`` is then the product's and ``peer`` the peer's time per frame),
-    so that their ratio is taken under the same machine state frame by frame.
+    so that their ratio is taken under the same machine state frame by frame; or ``scale``:
+    the product on ``input_path`` and on the stage ``other`` (a larger region or mesh) in the
+    same way, each written (to ``output`` and ``output`` with ``.other`` before its suffix),
+    the second's times under ``other_read``, ``other_compute`` and ``other_write``.
     """
+    if kind == "scale":
+        return _scale_loop(input_path, other, output, frames, method)
     t_start = time.perf_counter()
     import dentfair_usd.usd  # noqa: F401  (schema; pread for crate files, as the CLI does)
     from dentfair_usd.frames import parse_frames
@@ -303,6 +313,48 @@ def child_loop(kind: str, input_path: str, output: str, frames: str, method: str
             "read": per[:, 0].tolist(), "compute": per[:, 1].tolist(),
             "write": per[:, 2].tolist(), "total": per.sum(axis=1).tolist(),
             "peer": peer_times, "run": time.perf_counter() - t0, "imports": t0 - t_start}
+
+
+def _scale_loop(input_path: str, other: str, output: str, frames: str, method: str) -> dict:
+    """``child_loop``'s ``scale`` kind: two stages' product loops interleaved frame by frame."""
+    import dentfair_usd.usd  # noqa: F401
+    from dentfair_usd.frames import parse_frames
+    from dentfair_usd.usd.reading import FrameReader, plan_meshes
+    from dentfair_usd.usd.writing import OverrideWriter
+
+    t0 = time.perf_counter()
+    sides = []
+    for path, out in ((input_path, Path(output)), (other, Path(output).with_suffix(
+            ".other" + Path(output).suffix))):
+        reader = FrameReader(path)
+        (plan,) = plan_meshes(reader.stage, (MESH_PATH,), parse_frames(frames),
+                              {"method": method})
+        counts, indices = reader.topology(plan)
+        sides.append((reader, plan, _compute("product", reader, plan, counts, indices), out))
+    n = min(len(side[1].times) for side in sides)
+    times = np.zeros((2, n, 3))  # side, frame, (read, compute, write)
+    with contextlib.ExitStack() as stack:
+        writers = [stack.enter_context(OverrideWriter(str(out), reader.stage.GetRootLayer(),
+                                                      [plan.path]))
+                   for reader, plan, _, out in sides]
+        for i in range(n):
+            for side in ((0, 1) if i % 2 == 0 else (1, 0)):  # alternate which runs first
+                reader, plan, compute, _ = sides[side]
+                t = plan.times[i]
+                a = time.perf_counter()
+                pts, env = reader.read(plan, t)
+                b = time.perf_counter()
+                fixed = np.asarray(compute(pts, env), dtype=np.float32)
+                c = time.perf_counter()
+                writers[side].set_points(plan.path, t, fixed)
+                times[side, i] = (b - a, c - b, time.perf_counter() - c)
+        for w in writers:
+            w.commit()
+    out = {"kind": "scale", "frames": n, "run": time.perf_counter() - t0}
+    for side, prefix in ((0, ""), (1, "other_")):
+        for j, key in enumerate(("read", "compute", "write")):
+            out[prefix + key] = times[side, :, j].tolist()
+    return out
 
 
 # --- parent: measuring subprocesses -----------------------------------------------------------
@@ -352,10 +404,10 @@ def child_env() -> dict[str, str]:
 
 
 def run_loop(kind: str, stage: Path, out: Path, frames: str, method: str,
-             env: dict[str, str]) -> dict[str, Any]:
+             env: dict[str, str], other: Path | None = None) -> dict[str, Any]:
     cmd = [sys.executable, str(Path(__file__).resolve()), "--child", kind, "--child-input",
            str(stage), "--child-output", str(out), "--child-frames", frames,
-           "--child-method", method]
+           "--child-method", method] + (["--child-other", str(other)] if other else [])
     m = measure(cmd, env)
     res = json.loads(m["stdout"].strip().splitlines()[-1])
     res.update(wall=m["wall"], cpu=m["cpu"], rss_mb=m["rss_mb"])
@@ -485,7 +537,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--markdown", action="store_true", help="print README-ready tables")
     ap.add_argument("--json", type=Path, help="also write every figure to this file")
     ap.add_argument("--keep", type=Path, help="generate into this folder and keep it")
-    for name in ("child", "child-input", "child-output", "child-frames", "child-method"):
+    for name in ("child", "child-input", "child-output", "child-frames", "child-method",
+                 "child-other"):
         ap.add_argument("--" + name, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.frames is None:
@@ -507,7 +560,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     if args.child:
         print(json.dumps(child_loop(args.child, args.child_input, args.child_output,
-                                    args.child_frames, args.child_method)))
+                                    args.child_frames, args.child_method, args.child_other)))
         return 0
     t_begin = time.perf_counter()
     from dentfair_usd.runner import default_workers
@@ -553,6 +606,11 @@ def main(argv: list[str] | None = None) -> int:
         log("paired: the fast preset and the peer alternating, frame by frame")
         paired_fast = run_loop("paired", stages["base"], tmp / "out_paired_fast.usdc", fr,
                                "fast", env)
+        scale = {}
+        for key in ("region2", "mesh2"):
+            log(f"paired: dentfair on the base and on {key} alternating, frame by frame")
+            scale[key] = run_loop("scale", stages["base"], tmp / f"out_scale_{key}.usdc", fr,
+                                  "dentfair", env, other=stages[key])
 
         clis: dict[str, dict] = {}
         log("dentfair CLI, 1 worker")
@@ -602,6 +660,7 @@ def main(argv: list[str] | None = None) -> int:
     results["loops"] = loops
     results["paired"] = paired
     results["paired_fast"] = paired_fast
+    results["scale"] = scale
     results["cli"] = clis | {"mem_short": mem_short, "mem_long": mem_long}
 
     rows = []
@@ -639,6 +698,13 @@ def main(argv: list[str] | None = None) -> int:
                                / (io_pf + np.asarray(run["peer"]))))
 
     r_paired, r_paired_fast = paired_ratio(paired), paired_ratio(paired_fast)
+
+    def scale_ratio(run: dict) -> float:  # per frame, x2 / base, read + compute + write each
+        one = sum(np.asarray(run[k]) for k in ("read", "compute", "write"))
+        two = sum(np.asarray(run["other_" + k]) for k in ("read", "compute", "write"))
+        return float(np.median(two / one))
+
+    r_reg_p, r_mesh_p = scale_ratio(scale["region2"]), scale_ratio(scale["mesh2"])
     r_thr = clis["1"]["run"] / clis["all"]["run"] if clis["all"]["run"] > 0 else math.nan
     r_thr_wall = clis["1"]["wall"] / clis["all"]["wall"]
     r_reg = reg2["total"] / base["total"]
@@ -659,8 +725,13 @@ def main(argv: list[str] | None = None) -> int:
         [f"{workers_all} workers / 1 worker throughput (CLI run time)", f2(r_thr), ">= 1.7",
          ok(r_thr >= 1.7)],
         ["  same, wall time (Python start-up included)", f2(r_thr_wall), "", ""],
-        ["region x2 / base, per frame", f2(r_reg), "<= 2.2", ok(r_reg <= 2.2)],
-        ["mesh x2 / base, per frame", f2(r_mesh), f"<= {lim_mesh:.2f}", ok(r_mesh <= lim_mesh)],
+        ["region x2 / base, per frame (loop medians)", f2(r_reg), "<= 2.2", ok(r_reg <= 2.2)],
+        ["  same, paired: both on every frame of one loop, alternating", f2(r_reg_p), "<= 2.2",
+         ok(r_reg_p <= 2.2)],
+        ["mesh x2 / base, per frame (loop medians)", f2(r_mesh), f"<= {lim_mesh:.2f}",
+         ok(r_mesh <= lim_mesh)],
+        ["  same, paired: both on every frame of one loop, alternating", f2(r_mesh_p),
+         f"<= {lim_mesh:.2f}", ok(r_mesh_p <= lim_mesh)],
         ["  I/O floor mesh x2 / base (limit = 1 + I/O growth + 0.2)", f2(r_io), "", ""],
         [f"peak RSS {mem_long['frames']} / {mem_short['frames']} frames "
          f"({mem_method}, {args.memory_workers} worker(s))", f2(r_mem), "<= 1.2",

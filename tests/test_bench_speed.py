@@ -76,3 +76,7 @@ def test_tiny_run_end_to_end(tmp_path):
     for runs in data["loops"].values():
         for r in runs:
             assert r["frames"] == 4 and len(r["total"]) == 4 and r["rss_mb"] > 0
+    for key in ("region2", "mesh2"):  # paired scaling: both stages on every frame of one loop
+        run = data["scale"][key]
+        assert run["frames"] == 4 and len(run["compute"]) == len(run["other_compute"]) == 4
+        assert min(run["compute"]) > 0 and min(run["other_compute"]) > 0

@@ -19,7 +19,7 @@ from collections.abc import Sequence
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from scipy.sparse.csgraph import connected_components, dijkstra
+from scipy.sparse.csgraph import connected_components
 
 from .curvature import fast_curvature, principal_curvatures
 from .directions import (
@@ -39,7 +39,7 @@ from .seeds import (
     select_seeds,
 )
 from .smoothing import taubin_smooth, umbrella_operator
-from .topology import MeshTopology
+from .topology import MeshTopology, graph_rings
 
 __all__ = [
     "Region",
@@ -819,12 +819,6 @@ BACKGROUND_PER_WIDTH = 2.5
 BACKGROUND_HOLE = 3.0
 
 
-def ring_distance(seeds: np.ndarray, adjacency: sp.csr_matrix) -> np.ndarray:
-    """(M,) int64 hop distance from the nearest seed, -1 where unreached."""
-    dist = dijkstra(adjacency, directed=False, indices=seeds, unweighted=True, min_only=True)
-    return np.where(np.isfinite(dist), dist, -1).astype(np.int64)
-
-
 def half_max_radius(
     ring: np.ndarray, excess: np.ndarray, seeds: np.ndarray, adjacency: sp.csr_matrix,
 ) -> float:
@@ -908,7 +902,7 @@ def curvature_excess(
         # On a denoised one the long average invents none (72 noisy dent-free runs of the
         # quality meshes), and a wrinkle on a wave may be seeded only against it.
         return k - curvature_background(k, smoother, NOISY_BACKGROUND_LENGTH)
-    ring = ring_distance(first, adjacency)
+    ring = graph_rings(adjacency, first)
     smoothed = graph_average(k, graph, seed_kwargs["smoothing"])
     r50 = half_max_radius(ring, smoothed - np.median(smoothed), first, adjacency)
     outside = np.where(ring >= 0, np.clip(ring - BACKGROUND_HOLE * r50, 0.0, 1.0), 1.0)

@@ -23,7 +23,32 @@ from functools import cached_property
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["MeshTopology"]
+__all__ = ["MeshTopology", "graph_rings"]
+
+
+def graph_rings(adjacency: sp.spmatrix, seeds: np.ndarray) -> np.ndarray:
+    """Hop distance (ring number) from a seed set over a graph.
+
+    Parameters
+    ----------
+    adjacency : (M, M) sparse, symmetric
+    seeds : (S,) int
+        Ring-0 vertices.
+
+    Returns
+    -------
+    (M,) int64, -1 where unreached.
+    """
+    from scipy.sparse.csgraph import dijkstra
+
+    seeds = np.asarray(seeds, dtype=np.int64)
+    out = np.full(adjacency.shape[0], -1, dtype=np.int64)
+    if seeds.size == 0:
+        return out
+    dist = dijkstra(adjacency, directed=False, indices=seeds, unweighted=True, min_only=True)
+    reached = np.isfinite(dist)
+    out[reached] = dist[reached].astype(np.int64)
+    return out
 
 
 class MeshTopology:
@@ -248,18 +273,8 @@ class MeshTopology:
         (N,) int64
             Ring index of every vertex, -1 where unreached.
         """
-        from scipy.sparse.csgraph import dijkstra
-
-        seeds = np.asarray(seeds, dtype=np.int64)
-        out = np.full(self.n_vertices, -1, dtype=np.int64)
-        if seeds.size == 0:
-            return out
         graph = self.adjacency
         if mask is not None:
             keep = mask.astype(np.float64)
-            graph = sp.diags(keep) @ graph @ sp.diags(keep)
-            graph = graph.tocsr()
-        dist = dijkstra(graph, directed=False, indices=seeds, unweighted=True, min_only=True)
-        reached = np.isfinite(dist)
-        out[reached] = dist[reached].astype(np.int64)
-        return out
+            graph = (sp.diags(keep) @ graph @ sp.diags(keep)).tocsr()
+        return graph_rings(graph, seeds)

@@ -17,14 +17,13 @@ from dentfair_usd.core.fairing import (
     factor_spd,
     fem_triangles,
     half_max_radius,
-    ring_distance,
     solve_fairing,
     stiffness_matrices,
     zone_hold,
 )
 from dentfair_usd.core.normals import vertex_normals
 from dentfair_usd.core.pipeline import remove_dents
-from dentfair_usd.core.topology import MeshTopology
+from dentfair_usd.core.topology import MeshTopology, graph_rings
 
 from .conftest import dented_cylinder
 
@@ -488,22 +487,10 @@ def _strip_graph(n=120, width=9):
     return topo.adjacency, np.round((p[:, 0] + 0.5) * (n - 1)).astype(int)
 
 
-def test_ring_distance_counts_hops_and_marks_unreached():
-    adj, x = _strip_graph(20, 3)
-    seeds = np.flatnonzero(x == 5)
-    ring = ring_distance(seeds, adj)
-    np.testing.assert_array_equal(ring, np.abs(x - 5))
-    cut = adj.tolil()
-    cut[:, x == 10] = 0
-    cut[x == 10, :] = 0
-    ring = ring_distance(seeds, cut.tocsr())
-    assert np.all(ring[x > 10] == -1) and np.all(ring[x == 10] == -1)
-
-
 def test_half_max_radius_scales_with_the_valley_and_ignores_a_trend():
     adj, x = _strip_graph()
     seeds = np.flatnonzero(x == 60)
-    ring = ring_distance(seeds, adj)
+    ring = graph_rings(adj, seeds)
     r = {}
     for sigma in (4.0, 8.0):
         profile = np.exp(-0.5 * ((x - 60.0) / sigma) ** 2)  # half height at 1.18 sigma

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from dentfair_usd.core import synthetic
-from dentfair_usd.core.topology import MeshTopology
+from dentfair_usd.core.topology import MeshTopology, graph_rings
 
 
 def _grid(nu=3, nv=3):
@@ -143,3 +143,17 @@ def test_rings_hop_distance_and_mask():
     assert topo.rings(np.array([], np.int64)).tolist() == [-1] * 12
     # Several seeds: distance to the nearest.
     assert topo.rings(np.array([0, 5])).reshape(2, 6)[0].tolist() == [0, 1, 2, 2, 1, 0]
+
+
+def test_graph_rings_count_hops_and_mark_unreached():
+    p, c, i = synthetic.sheet(20, 3, 1.0)
+    adj = MeshTopology(len(p), c, i).adjacency
+    x = np.round((p[:, 0] + 0.5) * 19).astype(int)
+    seeds = np.flatnonzero(x == 5)
+    np.testing.assert_array_equal(graph_rings(adj, seeds), np.abs(x - 5))
+    cut = adj.tolil()
+    cut[:, x == 10] = 0
+    cut[x == 10, :] = 0
+    ring = graph_rings(cut.tocsr(), seeds)
+    assert np.all(ring[x >= 10] == -1) and np.all(ring[x < 10] == np.abs(x - 5)[x < 10])
+    assert np.all(graph_rings(adj, np.zeros(0, dtype=int)) == -1)

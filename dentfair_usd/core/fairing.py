@@ -58,6 +58,8 @@ __all__ = [
     "move_bound",
     "explicit_fairing",
     "blend",
+    "curvature_excess",
+    "half_max_radius",
     "dentfair_frame",
 ]
 
@@ -69,7 +71,10 @@ class Region:
     faces touching the region (the *ring*; region + ring is the *domain*, ``n_domain``); then
     the other vertices of the faces touching the domain. The local :class:`MeshTopology` holds
     exactly the faces touching the domain, so normals, umbrellas and FEM rows of domain
-    vertices are complete, which is all the order-2 operator needs.
+    vertices are complete, which is all the order-2 operator needs. Everything derived from
+    the topology alone is built here, once per mesh: the region's umbrella graph
+    (``region_adjacency``, ``graph``), its background smoother (``smoother``, factored on first
+    use) and the FEM triangles and sparsity pattern.
 
     Parameters
     ----------
@@ -827,8 +832,8 @@ def half_max_radius(
     The ring-mean excess is interpolated where it falls to half the seeds' median; the seed
     band's half-width (:func:`band_half_width`) less one is added. Unlike the inflection that
     :func:`dent_zone` reads, the half-maximum lies on the valley's steep inner slope, so a
-    curved surface under the dent (a wave, a bend) shifts it little. For a Gaussian
-    cross-section it is about 0.63 standard deviations.
+    curved surface under the dent (a wave, a bend) shifts it little. For the mean curvature of
+    a Gaussian cross-section it is about 0.63 standard deviations.
 
     Parameters
     ----------

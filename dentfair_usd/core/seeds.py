@@ -150,8 +150,10 @@ def curvature_background(
     for _ in range(int(iterations)):
         d = k - b
         spread = 1.4826 * np.median(np.abs(d - np.median(d)))
+        if spread <= 0:  # already constant up to the median: nothing to follow
+            break
         w = prior * (np.abs(d) <= cut * spread)
-        if spread <= 0 or not w.any():
+        if not w.any():
             break
         num, den = smoother(np.stack([w * k, w], axis=1), length).T
         b = np.where(den > 1e-12, num / np.maximum(den, 1e-12), b)

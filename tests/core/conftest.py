@@ -1,4 +1,5 @@
-"""Shared fixtures for the geometry core: a dented cylinder band (the paper's neck case)."""
+"""Shared fixtures for the geometry core: a dented cylinder band (the paper's neck case) and a
+grid strip graph."""
 
 from __future__ import annotations
 
@@ -7,9 +8,15 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from dentfair_usd.core import cases
+from dentfair_usd.core import cases, synthetic
 from dentfair_usd.core.normals import vertex_normals
 from dentfair_usd.core.topology import MeshTopology
+
+
+def strip_graph(n: int = 80, width: int = 9) -> tuple:
+    """A ``width`` x ``n`` grid's umbrella graph (a strip along x) and its vertices' x in 0..n-1."""
+    p, c, i = synthetic.sheet(n, width, 1.0)
+    return MeshTopology(len(p), c, i).adjacency, np.round((p[:, 0] + 0.5) * (n - 1)).astype(int)
 
 
 @dataclass

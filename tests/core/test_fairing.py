@@ -25,7 +25,7 @@ from dentfair_usd.core.normals import vertex_normals
 from dentfair_usd.core.pipeline import remove_dents
 from dentfair_usd.core.topology import MeshTopology, graph_rings
 
-from .conftest import dented_cylinder
+from .conftest import dented_cylinder, strip_graph
 
 
 def _sheet(triangles=False):
@@ -481,14 +481,8 @@ def test_is_noisy_and_denoise_only_the_given_rows(neck):
     assert not rough(smooth)
 
 
-def _strip_graph(n=120, width=9):
-    p, c, i = synthetic.sheet(n, width, 1.0)
-    topo = MeshTopology(len(p), c, i)
-    return topo.adjacency, np.round((p[:, 0] + 0.5) * (n - 1)).astype(int)
-
-
 def test_half_max_radius_scales_with_the_valley_and_ignores_a_trend():
-    adj, x = _strip_graph()
+    adj, x = strip_graph(120)
     seeds = np.flatnonzero(x == 60)
     ring = graph_rings(adj, seeds)
     r = {}

@@ -1,6 +1,5 @@
 import numpy as np
 
-from dentfair_usd.core import synthetic
 from dentfair_usd.core.curvature import fast_curvature
 from dentfair_usd.core.normals import vertex_normals
 from dentfair_usd.core.seeds import (
@@ -10,9 +9,8 @@ from dentfair_usd.core.seeds import (
     graph_average,
     select_seeds,
 )
-from dentfair_usd.core.topology import MeshTopology
 
-from .conftest import dented_cylinder
+from .conftest import dented_cylinder, strip_graph
 
 
 def _seeds(case, mode="dent"):
@@ -67,15 +65,8 @@ def test_graph_average_preserves_constants(neck):
     np.testing.assert_allclose(graph_average(v, neck.topo.adjacency, 3), 2.5)
 
 
-def _strip(n=80, width=9):
-    """A ``width`` x ``n`` grid graph (a strip along x) and the vertices' x."""
-    p, c, i = synthetic.sheet(n, width, 1.0)
-    topo = MeshTopology(len(p), c, i)
-    return topo.adjacency, np.round((p[:, 0] + 0.5) * (n - 1)).astype(int)
-
-
 def test_graph_smoother_keeps_constants_and_spreads_a_spike_over_its_length():
-    adj, x = _strip()
+    adj, x = strip_graph()
     sm = GraphSmoother(adj, base=3.0)
     np.testing.assert_allclose(sm(np.full(adj.shape[0], 2.5), 7.0), 2.5, rtol=1e-12)
     spike = (x == 40).astype(float)
@@ -89,7 +80,7 @@ def test_graph_smoother_keeps_constants_and_spreads_a_spike_over_its_length():
 
 
 def test_graph_smoother_is_continuous_in_length_between_grid_lengths():
-    adj, x = _strip()
+    adj, x = strip_graph()
     sm = GraphSmoother(adj, base=3.0, ratio=1.5)
     v = np.sin(x / 5.0)
     on_grid = sm(v, 4.5)  # 3 * 1.5
@@ -101,7 +92,7 @@ def test_graph_smoother_is_continuous_in_length_between_grid_lengths():
 
 
 def test_curvature_background_follows_a_trend_but_not_the_valley():
-    adj, x = _strip()
+    adj, x = strip_graph()
     trend = 0.02 * (x - 40.0)  # the surface's own curvature, varying over the region
     valley = 1.0 * np.exp(-0.5 * ((x - 40.0) / 2.0) ** 2)
     k = trend + valley
@@ -118,7 +109,7 @@ def test_curvature_background_follows_a_trend_but_not_the_valley():
 
 
 def test_curvature_background_prior_leaves_out_vertices():
-    adj, x = _strip()
+    adj, x = strip_graph()
     k = np.where(x < 40, 0.0, 1.0)
     sm = GraphSmoother(adj, base=6.0)
     b = curvature_background(k, sm, 6.0, iterations=1, cut=10.0, prior=(x < 40).astype(float))
@@ -128,7 +119,7 @@ def test_curvature_background_prior_leaves_out_vertices():
 def test_umbrella_graph_caches_the_operators_the_seed_step_uses(neck):
     from scipy.sparse.csgraph import shortest_path
 
-    adj, _ = _strip(12, 5)
+    adj, _ = strip_graph(12, 5)
     g = UmbrellaGraph(adj)
     np.testing.assert_allclose(np.asarray(g.average.sum(axis=1)).ravel(), 1.0)
     hops = shortest_path(adj, unweighted=True)

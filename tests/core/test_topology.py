@@ -8,6 +8,8 @@ import pytest
 from dentfair_usd.core import synthetic
 from dentfair_usd.core.topology import MeshTopology, graph_rings
 
+from .conftest import strip_graph
+
 
 def _grid(nu=3, nv=3):
     p, c, i = synthetic.sheet(nu, nv)
@@ -146,9 +148,7 @@ def test_rings_hop_distance_and_mask():
 
 
 def test_graph_rings_count_hops_and_mark_unreached():
-    p, c, i = synthetic.sheet(20, 3, 1.0)
-    adj = MeshTopology(len(p), c, i).adjacency
-    x = np.round((p[:, 0] + 0.5) * 19).astype(int)
+    adj, x = strip_graph(20, 3)
     seeds = np.flatnonzero(x == 5)
     np.testing.assert_array_equal(graph_rings(adj, seeds), np.abs(x - 5))
     cut = adj.tolil()

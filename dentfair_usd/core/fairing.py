@@ -320,7 +320,9 @@ def solve_fairing(
 
     Order 1 is eq. 3 run to convergence (across the dent it tends to a straight chord).
     Order 2, the default, also matches the surroundings' slope on both sides, filling the dent
-    to the surrounding curvature. Both systems are symmetric positive definite on ``U``.
+    to the surrounding curvature. Order 3 also matches the change of curvature, so it follows
+    a surface whose curvature varies across the dent (a wave) where order 2 bends to a cubic.
+    All three systems are symmetric positive definite on ``U``.
 
     Parameters
     ----------
@@ -328,9 +330,9 @@ def solve_fairing(
     mass : (M,) float
     points : (M, 3) float
     free : (M,) bool
-        The unknowns ``U``; their faces' and, for order 2, their neighbours' faces must be
-        complete in the matrix.
-    order : {1, 2}
+        The unknowns ``U``; their faces' and, for order ``o``, the faces of their
+        ``o - 1``-ring neighbours must be complete in the matrix.
+    order : {1, 2, 3}
     hold : (M,) float >= 0, optional
         Adds ``sum_i hold_i |x_i - p_i|^2`` to the fairing energy, pulling free vertices
         toward ``points`` (0 leaves a vertex free). In the system's units: vertex area over
@@ -340,12 +342,14 @@ def solve_fairing(
     -------
     (M, 3) float64: ``points`` with the free rows replaced.
     """
-    k_u = stiffness[free]
-    if order == 1:
-        system = k_u
-    else:
-        inv = np.divide(1.0, mass, out=np.zeros_like(mass), where=mass > 0)
-        system = (k_u @ sp.diags(inv) @ stiffness).tocsr()
+    if order not in (1, 2, 3):
+        raise ValueError(f"order must be 1, 2 or 3, got {order}")
+    system = stiffness[free]
+    if order > 1:
+        inv = sp.diags(np.divide(1.0, mass, out=np.zeros_like(mass), where=mass > 0))
+        for _ in range(order - 1):
+            system = system @ inv @ stiffness
+        system = system.tocsr()
     w = np.zeros(int(free.sum())) if hold is None else hold[free]
     b = w[:, None] * points[free] - system[:, ~free] @ points[~free]
     x = factor_spd(system[:, free] + sp.diags(w)).solve(b)
@@ -1060,8 +1064,24 @@ def converged_fill(
             curvature_fill(k_iso, mass, points, free, sub, iso, tris, tri_w, pattern=pat,
                            mean_curvature=fitted, hold=hold1),
         ]
+        if np.std(fitted[coupled]) * length > VARYING_CURVATURE:
+            # The curvature fills carry the surroundings' curvature harmonically; where it
+            # varies around the dent (a wave) the triharmonic fill follows it better (the wave
+            # case: 0.19-0.22 -> 0.04). On a constant one (a sphere) it sags where they do
+            # not, yet can look as even to the judge. Its rows reach two rings
+            # past the free set, complete only for free vertices whose neighbours are all in
+            # the region; the others (at the region's edge, where the envelope fades) are held.
+            edge = np.asarray(abs(k_iso[:, region.n_region:]).sum(axis=1)).ravel() > 0
+            candidates.append(solve_fairing(k_iso, mass, points, free & ~edge, 3,
+                                            rel * mass / length**6))
         scores += fill_scores(candidates[2:], reference, sub, free, bound)
     return candidates[int(np.argmin(scores))]
+
+
+# The triharmonic fill is a candidate where the fitted mean curvature around the dent varies
+# (standard deviation times the half-width, in radians) by more than this: 0.05-0.09 on the
+# wave, at most 0.002 on the sphere and the saddle.
+VARYING_CURVATURE = 0.01
 
 
 def dentfair_frame(

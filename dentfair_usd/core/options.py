@@ -58,8 +58,9 @@ class DentFairOptions:
         convergence, a straight chord across the dent (the paper's fixed point). ``"auto"``
         (default): computes the anisotropic and isotropic biharmonic fills, and when the
         isotropic one is the smoother of the two also two isotropic curvature fills (carrying
-        the operator's own curvature and the quadric fit's), and keeps the one whose mean
-        curvature varies least over the fill; on a denoised region (see ``denoise``) it takes
+        the operator's own curvature and the quadric fit's) and, where the fitted curvature
+        around the dent varies (a wave), the isotropic triharmonic fill; it keeps the one whose
+        mean curvature varies least over the fill. On a denoised region (see ``denoise``) it takes
         the anisotropic biharmonic fill, since residual noise misleads that judge.
     envelope_sweeps : int >= 1
         In the converged fast path, the envelope acts as eq. 3's step over this many sweeps:

@@ -129,13 +129,44 @@ def test_factor_spd_solves_a_biharmonic_system_like_a_dense_solve():
                                atol=1e-10 * np.abs(x).max())
 
 
-@pytest.mark.parametrize("order", [1, 2])
+@pytest.mark.parametrize("order", [1, 2, 3])
 def test_solve_fairing_restores_a_plane_and_keeps_fixed_vertices(order):
     x, d, free = _trench(order)
     # Away from the trench's ends (which run into fixed, dented vertices) the plane is back.
     middle = free & (np.abs(d[:, 1]) < 0.5)
     assert np.abs(x[middle, 2]).max() < 1e-3 * 0.1
     assert np.array_equal(x[~free], d[~free])
+
+
+def test_solve_fairing_rejects_an_unknown_order():
+    p, topo = _sheet()
+    tris, w = fem_triangles(topo)
+    k, mass = anisotropic_stiffness(p, tris, w, diffusion_tensors(
+        np.zeros_like(p), np.zeros(len(p)), vertex_normals(p, topo), 1.0))
+    with pytest.raises(ValueError, match="order"):
+        solve_fairing(k, mass, p, np.abs(p[:, 0]) < 0.5, 4)
+
+
+@pytest.mark.parametrize("triangles", [False, True])
+def test_order_three_follows_a_wave_where_order_two_bends(triangles):
+    """A shallow trench across a wave whose curvature changes sign over the fill: order 2
+    bends to a cubic across it, order 3 also matches the change of curvature on both sides
+    (error 4.4x smaller here). Shallow, because both operators are built on the dented surface:
+    for a trench 0.05 deep its metric, not the order, limits the fill (0.016 and 0.019)."""
+    p, c, i = synthetic.sheet(41, 41, 2.0, triangles=triangles)
+    topo = MeshTopology(len(p), c, i)
+    truth = p.copy()
+    truth[:, 2] = 0.1 * np.sin(2.5 * p[:, 0] + 0.4)
+    n0 = vertex_normals(truth, topo)
+    d = truth - (0.002 * np.exp(-0.5 * (p[:, 0] / 0.12) ** 2))[:, None] * n0
+    tris, w = fem_triangles(topo)
+    k, mass = anisotropic_stiffness(d, tris, w, diffusion_tensors(
+        np.zeros_like(p), np.zeros(len(p)), vertex_normals(d, topo), 1.0))
+    free = (np.abs(p[:, 0]) < 0.45) & (np.abs(p[:, 1]) < 0.8)
+    middle = free & (np.abs(p[:, 1]) < 0.4)  # away from the trench's dented ends
+    err = {o: np.abs(np.einsum("ij,ij->i", solve_fairing(k, mass, d, free, o)[middle]
+                               - truth[middle], n0[middle])).max() for o in (2, 3)}
+    assert err[3] < 0.5 * err[2]
 
 
 def test_order_two_fills_a_curved_surface_better_than_the_chord():
@@ -526,3 +557,30 @@ def test_curvature_excess_seeds_a_wrinkle_along_a_wave():
     none_, none2, k, excess = found["bare wave"]
     assert none_.size == 0 and none2.size == 0
     np.testing.assert_array_equal(excess, k - np.median(k))
+
+
+@pytest.mark.parametrize("case_name, built", [("wavy_quad", True), ("sphere_quad", False)])
+def test_auto_builds_the_triharmonic_fill_only_where_the_curvature_varies(
+        monkeypatch, case_name, built):
+    """On the wave the fitted curvature around the wrinkle varies and the order-3 fill is a
+    candidate; on the sphere it is constant and the order-3 fill (which sags there yet can look
+    as even to the judge) is not built."""
+    from dentfair_usd.core import cases
+    from dentfair_usd.core import fairing as fairing_module
+    from dentfair_usd.core.options import DentFairOptions
+    from dentfair_usd.core.pipeline import DentFairer
+
+    orders = []
+    original = fairing_module.solve_fairing
+
+    def recording(stiffness, mass, points, free, order=2, hold=None):
+        orders.append(order)
+        return original(stiffness, mass, points, free, order, hold)
+
+    monkeypatch.setattr(fairing_module, "solve_fairing", recording)
+    case = cases.make_case(case_name)
+    fairer = DentFairer(case.face_vertex_counts, case.face_vertex_indices, case.n_vertices,
+                        DentFairOptions(mode=case.mode))
+    fairer.fix(case.dented[8], case.envelope)
+    assert orders[:2] == [2, 2]  # the anisotropic and isotropic biharmonic fills
+    assert (3 in orders) is built

@@ -197,7 +197,8 @@ def test_a_migrating_dent_does_not_pop(name):
 def test_a_wrinkle_on_a_wave_is_removed_and_the_wave_kept(triangles):
     """Issue 4's wavy case: a wrinkle across a travelling wave. Against the region's median
     only the crest's stretch of it was seeded and the zone took the whole region, flattening
-    the wave: residual 1.41, worse than the input. Against the background curvature: 0.20-0.23."""
+    the wave: residual 1.41, worse than the input. Against the background curvature: 0.19-0.23;
+    with the triharmonic fill where the curvature around the wrinkle varies: 0.042-0.046."""
     from dentfair_usd.core import metrics
     from dentfair_usd.core.cases import ridge_sheet
 
@@ -206,7 +207,7 @@ def test_a_wrinkle_on_a_wave_is_removed_and_the_wave_kept(triangles):
                         DentFairOptions(mode="wrinkle"))
     fixed = np.stack([fairer.fix(d, case.envelope).points for d in case.dented])
     assert metrics.normal_residual_ratio(fixed, case.truth, case.dented, case.envelope,
-                                         case.topology) < 0.3
+                                         case.topology) < 0.1
     assert metrics.temporal_jitter_ratio(fixed, case.truth, case.dented, case.envelope) <= 1.0
 
 

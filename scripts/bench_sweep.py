@@ -12,6 +12,12 @@ guard against fitting them. Every case is generated here from parameters, one fr
   0.08) and ``sigma`` (0.06, 0.12) at angle 0 or 0.5 rad, running through a square envelope
   (1 inside ``max(|x|, |y|) < 0.55``, smoothstep to 0 at 0.85); mode ``wrinkle``. The wrinkle
   crosses the envelope's falloff, where an envelope-scaled fix keeps ``1 - e`` of it;
+- ``wave``: the same sheet bent into a wave ``z = A sin(2 pi x / lambda + 0.4)`` of wavelength
+  ``lambda`` (1.5, 3) and peak curvature ``A (2 pi / lambda)^2`` (0.5, 1.5), with a raised
+  wrinkle of height 0.05 and ``sigma`` (0.06, 0.12) along the wave's normal, at angle 0.3 or
+  1.0 rad to the crests, 1.2 long with ends tapered over 0.25; the envelope is 1 within 1.5
+  edges of the wrinkle and falls by smoothstep to 0 over 5 edges (as in ``bench_quality.py``),
+  so the curvature under the wrinkle varies and changes sign, and the floor is 0; ``wrinkle``;
 
 each as quads and as triangles, and with ``--noisy`` also with isotropic Gaussian noise of
 sigma 0.007 (0.2 % of the neck's size) on every painted vertex of D.
@@ -23,8 +29,8 @@ baselines; ``<= 0.10`` rows that also meet issue 4's target.
 
 Usage::
 
-    python scripts/bench_sweep.py                 # 64 clean cases, about 1-2 minutes
-    python scripts/bench_sweep.py --noisy         # and their 64 noisy twins
+    python scripts/bench_sweep.py                 # 96 clean cases, about 1 minute
+    python scripts/bench_sweep.py --noisy         # and their 96 noisy twins
     python scripts/bench_sweep.py --only neck --markdown
 
 Exit status 1 if a method moved an envelope-0 vertex.
@@ -45,7 +51,12 @@ if str(REPO) not in sys.path:  # run from a checkout without installing
     sys.path.insert(0, str(REPO))
 
 from dentfair_usd.core import synthetic  # noqa: E402
-from dentfair_usd.core.cases import dented_tube, smoothstep  # noqa: E402
+from dentfair_usd.core.cases import (  # noqa: E402
+    bump_profile,
+    dented_tube,
+    envelope_from_support,
+    smoothstep,
+)
 from dentfair_usd.core.metrics import normal_residual_ratio  # noqa: E402
 from dentfair_usd.core.pipeline import remove_dents  # noqa: E402
 from dentfair_usd.core.topology import MeshTopology  # noqa: E402
@@ -74,6 +85,29 @@ def sheet(triangles: bool, depth: float, sigma: float, angle: float) -> dict:
                 topo=topo, mode="wrinkle")
 
 
+def wave(triangles: bool, wavelength: float, curvature: float, sigma: float,
+         angle: float) -> dict:
+    """Truth, dented input and envelope of one wave case (see the module docstring)."""
+    p, counts, indices = synthetic.sheet(61, 61, 2.0, triangles=triangles)
+    topo = MeshTopology(len(p), counts, indices)
+    k = 2.0 * np.pi / wavelength
+    amp = curvature / k**2
+    x, y = p[:, 0], p[:, 1]
+    truth = p.copy()
+    truth[:, 2] = amp * np.sin(k * x + 0.4)
+    grad = np.stack([-amp * k * np.cos(k * x + 0.4), np.zeros_like(x), np.ones_like(x)], axis=1)
+    normal = grad / np.linalg.norm(grad, axis=1, keepdims=True)
+    # The crests run along y: the wrinkle runs at ``angle`` to them.
+    along = np.sin(angle) * x + np.cos(angle) * y
+    across = np.cos(angle) * x - np.sin(angle) * y
+    height = (0.05 * bump_profile(across, sigma)
+              * (1.0 - smoothstep((np.abs(along) - 0.35) / 0.25)))
+    dented = truth + height[:, None] * normal
+    envelope = envelope_from_support(truth, height > 0, 1.5 / 30.0, 5.0 / 30.0)
+    return dict(truth=truth, dented=dented, counts=counts, indices=indices, envelope=envelope,
+                topo=topo, mode="wrinkle")
+
+
 def sweep(only: str | None = None, noisy: bool = False) -> Iterator[tuple[str, dict]]:
     """Every case of the sweep as ``(name, case)``; ``noisy`` adds each case's noisy twin."""
     cases: list[tuple[str, dict]] = []
@@ -90,6 +124,13 @@ def sweep(only: str | None = None, noisy: bool = False) -> Iterator[tuple[str, d
         ):
             name = f"sheet d{depth:.2f} s{sigma:.2f} a{angle:.1f} {'tri' if tri else 'quad'}"
             cases.append((name, sheet(tri, depth, sigma, angle)))
+    if only in (None, "wave"):
+        for wavelength, curvature, sigma, angle, tri in itertools.product(
+            (1.5, 3.0), (0.5, 1.5), (0.06, 0.12), (0.3, 1.0), (False, True)
+        ):
+            name = (f"wave l{wavelength:.1f} c{curvature:.1f} s{sigma:.2f} a{angle:.1f} "
+                    f"{'tri' if tri else 'quad'}")
+            cases.append((name, wave(tri, wavelength, curvature, sigma, angle)))
     for name, case in cases:
         yield name, case
         if noisy:
@@ -117,7 +158,7 @@ def score(case: dict) -> dict[str, float]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--only", choices=("neck", "sheet"), help="one family only")
+    ap.add_argument("--only", choices=("neck", "sheet", "wave"), help="one family only")
     ap.add_argument("--noisy", action="store_true", help="also every case's noisy twin")
     ap.add_argument("--markdown", action="store_true", help="print a markdown table")
     args = ap.parse_args(argv)
@@ -138,7 +179,7 @@ def main(argv: list[str] | None = None) -> int:
             res = f"**{r['dentfair']:.3f}**" if lowest else f"{r['dentfair']:.3f}"
             print(f"| {name} | {res} | {r['laplacian']:.3f} | {r['taubin']:.3f} "
                   f"| {r['ideal']:.3f} |")
-    for family in ("neck", "sheet"):
+    for family in ("neck", "sheet", "wave"):
         for noisy in (False, True):
             sel = [x for x in rows if x[0].startswith(family) and x[0].endswith("noisy") == noisy]
             if sel:

@@ -32,3 +32,15 @@ def test_score_of_a_bent_neck(bench):
     # The Gaussian's far tail reaches the falloff, so even the truth misses a trace there.
     assert r["ideal"] < 1e-4 and r["outside"] == 0.0
     assert r["dentfair"] < 0.1 < r["taubin"] < r["laplacian"]
+
+
+def test_wave_cases_keep_the_wrinkle_inside_the_envelope(bench):
+    assert sum(1 for _ in bench.sweep(only="wave")) == 32
+    case = bench.wave(triangles=False, wavelength=1.5, curvature=1.5, sigma=0.06, angle=1.0)
+    moved = np.linalg.norm(case["dented"] - case["truth"], axis=1) > 0
+    assert moved.any() and case["envelope"][moved].min() == 1.0
+    # The truth is the wave: its height changes sign across the sheet.
+    assert case["truth"][:, 2].min() < 0.0 < case["truth"][:, 2].max()
+    r = bench.score(case)
+    assert r["ideal"] < 1e-12 and r["outside"] == 0.0
+    assert r["dentfair"] < 0.1 < r["laplacian"] < r["taubin"]

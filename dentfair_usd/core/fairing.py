@@ -743,6 +743,7 @@ def dent_zone(
     width: float,
     anomaly: float = 0.1,
     denoised: bool = False,
+    background_spread: float = 0.0,
 ) -> tuple[np.ndarray, float]:
     """How much each vertex belongs to the dent: 1 inside, 0 outside, a ramp in between.
 
@@ -782,6 +783,14 @@ def dent_zone(
         The surface was denoised, so residual noise leaves anomaly blobs all over the region:
         the cut is ``NOISY_ANOMALY`` of the seeds' excess instead of ``anomaly``, and only the
         anomaly connected to the seeds counts.
+    background_spread : float
+        Standard deviation over the region of the surface's own curvature under the dent
+        (the background of :func:`curvature_excess`). Where it is a large fraction of the
+        seeds' excess (a wave: between the two fractions of ``VARYING_BACKGROUND``, a ramp),
+        the profile may never fall back to the median, and ``sigma`` is capped at
+        ``SIGMA_PER_HALF_MAX`` half-maximum radii (:func:`half_max_radius`): a zone much wider
+        than the dent would replace the surface's own shape. On a uniformly curved surface a
+        wide zone is filled back to it.
 
     Returns
     -------
@@ -802,6 +811,12 @@ def dent_zone(
     inflection = last + mean[last] / max(mean[last] - mean[last + 1], 1e-300)
     sigma = band_half_width(seeds, adjacency) - 1.0 + inflection
     peak = float(np.median(excess[seeds]))
+    # A ramp, not a switch, so the zone does not jump between frames.
+    lo, hi = VARYING_BACKGROUND
+    varying = np.clip((background_spread / max(peak, 1e-300) - lo) / (hi - lo), 0.0, 1.0)
+    if varying > 0:
+        cap = SIGMA_PER_HALF_MAX * half_max_radius(ring, excess, seeds, adjacency)
+        sigma -= varying * max(sigma - cap, 0.0)
     cut = NOISY_ANOMALY if denoised else anomaly
     rel = np.abs(excess) / max(peak, 1e-300)
     member = np.where(reached, np.clip((rel - (cut - 0.05)) / 0.1, 0.0, 1.0), 0.0)
@@ -816,6 +831,14 @@ def dent_zone(
         member = _dilate(member, adjacency, reached)
     return np.maximum(member, (grow - full) * _dilate(member, adjacency, reached)), sigma
 
+
+# dent_zone's cap on the half-width where the surface's own curvature varies. The half-width
+# is 1.4-1.6 half-maximum radii on the clean cases and up to 2.7 on the noisy wide necks of the
+# sweep; a runaway reading reaches 7-10. The background's spread is 0.17-0.30 of the seeds'
+# excess on the noisy wave, at most 0.125 on the noisy necks and spheres; the cap comes in
+# over the ramp between the two fractions.
+SIGMA_PER_HALF_MAX = 3.0
+VARYING_BACKGROUND = (0.13, 0.2)
 
 # The surface's own curvature under a dent (curvature_excess) is averaged over at least
 # BACKGROUND_LENGTH rings, and over BACKGROUND_PER_WIDTH times the dent's half-maximum radius,
@@ -1131,7 +1154,7 @@ def dentfair_frame(
         slide = (even - p_in) - np.einsum("ij,ij->i", even - p_in, normals)[:, None] * normals
 
     # Step 2: fast curvature, seeds on the valley (or ridge).
-    k = fast_curvature(p, sub, normals)[:nr]
+    k_surface = fast_curvature(p, sub, normals)[:nr]
     edges = sub.edges
     h = float(np.median(np.linalg.norm(p[edges[:, 0]] - p[edges[:, 1]], axis=1)))
     denoised = p is not p_in
@@ -1142,7 +1165,7 @@ def dentfair_frame(
         # Residual noise forms small blobs; a valley is a long curve of seeds.
         min_component=NOISY_MIN_COMPONENT if denoised else 3,
     )
-    k = curvature_excess(k, region.graph, region.smoother, seed_kwargs, denoised)
+    k = curvature_excess(k_surface, region.graph, region.smoother, seed_kwargs, denoised)
     seeds, kind = select_seeds(k, region.graph, **seed_kwargs)
     if seeds.size == 0:
         if denoised:
@@ -1182,7 +1205,8 @@ def dentfair_frame(
     sign = 1 if kind[0] > 0 else -1
     membership = np.zeros(m)
     membership[:nr], sigma = dent_zone(ring[:nr], ks, region.region_adjacency, seeds, sign,
-                                       options.zone_width, denoised=denoised)
+                                       options.zone_width, denoised=denoised,
+                                       background_spread=float(np.std(k_surface - k)))
     free, hold = zone_hold(membership)
 
     # Step 6: anisotropic relaxation.

@@ -260,6 +260,33 @@ def test_dent_zone_changes_continuously_with_the_dent():
     assert totals[-1] > totals[0] + 2  # it does grow with the dent
 
 
+def test_dent_zone_caps_a_runaway_width_only_on_a_varying_background():
+    """A valley whose profile never falls back to the median (a wave's crest under it keeps the
+    excess up): the half-width runs away to the reached rings' count. Where the surface's own
+    curvature varies, it is capped at SIGMA_PER_HALF_MAX half-maximum radii, over a ramp."""
+    from dentfair_usd.core.fairing import SIGMA_PER_HALF_MAX, VARYING_BACKGROUND, half_max_radius
+
+    ring = np.abs(np.arange(-60, 61))
+    adj = _chain(ring.size)
+    seeds = np.flatnonzero(ring == 0)
+    r = ring / 3.0
+    k = np.exp(-0.5 * r * r) + 0.2 * np.exp(-ring / 40.0)  # a valley on a slow crest
+    excess = k - np.median(k)
+    cap = SIGMA_PER_HALF_MAX * half_max_radius(ring, excess, seeds, adj)
+    peak = float(np.median(excess[seeds]))
+    lo, hi = VARYING_BACKGROUND
+    sigmas = [dent_zone(ring, k, adj, seeds, 1, 3.5, background_spread=f * peak)[1]
+              for f in np.linspace(0.0, 0.3, 61)]
+    assert sigmas[0] > 2 * cap  # uniform background: the runaway reading stands
+    assert sigmas[-1] == pytest.approx(cap)  # varying: capped
+    assert np.all(np.diff(sigmas) <= 0) and np.abs(np.diff(sigmas)).max() < 0.2 * sigmas[0]
+    # A valley that falls back (a Gaussian dent) is never capped.
+    g = (1.0 - r * r) * np.exp(-0.5 * r * r)
+    assert (dent_zone(ring, g, adj, seeds, 1, 3.5, background_spread=hi * 2.0)[1]
+            == dent_zone(ring, g, adj, seeds, 1, 3.5)[1])
+    assert lo < hi
+
+
 def test_band_half_width_follows_the_erosion_count_without_steps():
     for w, erosions in ((3, 2), (5, 3), (9, 5), (15, 8)):
         adj = _chain(60)

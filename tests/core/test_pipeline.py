@@ -211,14 +211,17 @@ def test_a_wrinkle_on_a_wave_is_removed_and_the_wave_kept(triangles):
     assert metrics.temporal_jitter_ratio(fixed, case.truth, case.dented, case.envelope) <= 1.0
 
 
-def test_a_wrinkle_on_a_noisy_wave_is_seeded_against_the_background():
+@pytest.mark.parametrize("triangles", [False, True])
+def test_a_wrinkle_on_a_noisy_wave_is_seeded_against_the_background(triangles):
     """With noise, some frames of the wave get no seed against the median; on a denoised
     surface the background is then taken over the whole region (4 frames, triangles: 0.752
-    without it, 1.086 before the background, 0.306 with it)."""
+    without it, 1.086 before the background, 0.306 with it). On quads the dent's half-width
+    ran away on one frame (the profile never fell back over the wave's crest) and the zone
+    took the whole region: 0.809 before the cap on a varying background, 0.320 with it."""
     from dentfair_usd.core import metrics
     from dentfair_usd.core.cases import ridge_sheet
 
-    case = ridge_sheet(triangles=True, wavy=True, n_frames=4, noisy=True)
+    case = ridge_sheet(triangles=triangles, wavy=True, n_frames=4, noisy=True)
     fairer = DentFairer(case.face_vertex_counts, case.face_vertex_indices, case.n_vertices,
                         DentFairOptions(mode="wrinkle"))
     fixed = np.stack([fairer.fix(d, case.envelope).points for d in case.dented])

@@ -1094,9 +1094,10 @@ def converged_fill(
             # not, yet can look as even to the judge. Its rows reach two rings
             # past the free set, complete only for free vertices whose neighbours are all in
             # the region; the others (at the region's edge, where the envelope fades) are held.
-            edge = np.asarray(abs(k_iso[:, region.n_region:]).sum(axis=1)).ravel() > 0
-            candidates.append(solve_fairing(k_iso, mass, points, free & ~edge, 3,
-                                            rel * mass / length**6))
+            inner = free & ~(np.asarray(abs(k_iso[:, region.n_region:]).sum(axis=1)).ravel() > 0)
+            if inner.any():
+                candidates.append(solve_fairing(k_iso, mass, points, inner, 3,
+                                                rel * mass / length**6))
         scores += fill_scores(candidates[2:], reference, sub, free, bound)
     return candidates[int(np.argmin(scores))]
 

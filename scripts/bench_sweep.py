@@ -103,7 +103,8 @@ def wave(triangles: bool, wavelength: float, curvature: float, sigma: float,
     height = (0.05 * bump_profile(across, sigma)
               * (1.0 - smoothstep((np.abs(along) - 0.35) / 0.25)))
     dented = truth + height[:, None] * normal
-    envelope = envelope_from_support(truth, height > 0, 1.5 / 30.0, 5.0 / 30.0)
+    edge = 2.0 / 60.0
+    envelope = envelope_from_support(truth, height > 0, 1.5 * edge, 5.0 * edge)
     return dict(truth=truth, dented=dented, counts=counts, indices=indices, envelope=envelope,
                 topo=topo, mode="wrinkle")
 

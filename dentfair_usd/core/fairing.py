@@ -1091,10 +1091,11 @@ def converged_fill(
             # The curvature fills carry the surroundings' curvature harmonically; where it
             # varies around the dent (a wave) the triharmonic fill follows it better (the wave
             # case: 0.19-0.22 -> 0.04). On a constant one (a sphere) it sags where they do
-            # not, yet can look as even to the judge. Its rows reach two rings
-            # past the free set, complete only for free vertices whose neighbours are all in
-            # the region; the others (at the region's edge, where the envelope fades) are held.
-            inner = free & ~(np.asarray(abs(k_iso[:, region.n_region:]).sum(axis=1)).ravel() > 0)
+            # not, yet can look as even to the judge. Its rows reach two rings past the free
+            # set, complete only for free vertices whose neighbours are all in the region; the
+            # others (at the region's edge, where the envelope fades) are held.
+            edge = np.asarray(abs(k_iso[:, region.n_region:]).sum(axis=1)).ravel() > 0
+            inner = free & ~edge
             if inner.any():
                 candidates.append(solve_fairing(k_iso, mass, points, inner, 3,
                                                 rel * mass / length**6))

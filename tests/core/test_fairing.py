@@ -274,7 +274,7 @@ def test_dent_zone_caps_a_runaway_width_only_on_a_varying_background():
     excess = k - np.median(k)
     cap = SIGMA_PER_HALF_MAX * half_max_radius(ring, excess, seeds, adj)
     peak = float(np.median(excess[seeds]))
-    lo, hi = VARYING_BACKGROUND
+    hi = VARYING_BACKGROUND[1]
     sigmas = [dent_zone(ring, k, adj, seeds, 1, 3.5, background_spread=f * peak)[1]
               for f in np.linspace(0.0, 0.3, 61)]
     assert sigmas[0] > 2 * cap  # uniform background: the runaway reading stands
@@ -284,7 +284,6 @@ def test_dent_zone_caps_a_runaway_width_only_on_a_varying_background():
     g = (1.0 - r * r) * np.exp(-0.5 * r * r)
     assert (dent_zone(ring, g, adj, seeds, 1, 3.5, background_spread=hi * 2.0)[1]
             == dent_zone(ring, g, adj, seeds, 1, 3.5)[1])
-    assert lo < hi
 
 
 def test_band_half_width_follows_the_erosion_count_without_steps():

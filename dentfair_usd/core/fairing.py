@@ -59,6 +59,7 @@ __all__ = [
     "explicit_fairing",
     "blend",
     "curvature_excess",
+    "evenly_curved",
     "half_max_radius",
     "dentfair_frame",
 ]
@@ -609,6 +610,34 @@ def fill_scores(
     return scores
 
 
+def evenly_curved(
+    roughness: float, free: np.ndarray, topo: MeshTopology, surface_curvature: np.ndarray,
+    n_domain: int,
+) -> bool:
+    """A fill whose mean curvature changes across an edge touching the free vertices by less
+    than ``EVEN_FILL`` of the surroundings' mean curvature (RMS over both): no other fill
+    could be told to be more even, so ``fill="auto"`` keeps it without building them.
+
+    Parameters
+    ----------
+    roughness : float
+        :func:`curvature_roughness` of the fill.
+    free : (M,) bool
+    topo : MeshTopology
+    surface_curvature : (M,) float
+        The input's fitted mean curvature; its RMS is taken over the fixed vertices of the
+        domain (outside the dent's zone).
+    n_domain : int
+        The first ``n_domain`` vertices have complete neighbourhoods (:class:`Region`).
+    """
+    edges = topo.edges
+    n_edges = int(np.count_nonzero(free[edges[:, 0]] | free[edges[:, 1]]))
+    around = np.asarray(surface_curvature, dtype=np.float64)[:n_domain][~free[:n_domain]]
+    if n_edges == 0 or around.size == 0:
+        return False
+    return roughness / n_edges < EVEN_FILL**2 * float(np.mean(around**2))
+
+
 def move_bound(linear: list[np.ndarray], points: np.ndarray, free: np.ndarray) -> float:
     """Twice the largest move of a free vertex in the linear (always stable) fills."""
     return 2.0 * max(
@@ -1020,6 +1049,7 @@ def converged_fill(
     fill: str,
     hold: np.ndarray | None = None,
     length: float = 1.0,
+    surface_curvature: np.ndarray | None = None,
 ) -> np.ndarray:
     """The converged fill of the free vertices by the method ``fill`` names.
 
@@ -1043,6 +1073,10 @@ def converged_fill(
         fill wherever the input is not already smooth, which wrecked wide dents.
     length : float
         The dent's half-width.
+    surface_curvature : (M,) float, optional
+        The input's fitted mean curvature. With it, ``"auto"`` keeps the anisotropic fill
+        without building the others where it is as evenly curved as a fill can be measured
+        to be (:func:`evenly_curved`).
 
     Returns
     -------
@@ -1063,12 +1097,16 @@ def converged_fill(
     if fill != "auto":
         return (solve_fairing(stiff, mass, points, free, 1, hold1) if fill == "chord"
                 else solve_fairing(stiff, mass, points, free, 2, hold2))
-    candidates = [
-        solve_fairing(stiff, mass, points, free, 2, hold2),
-        solve_fairing(k_iso, mass, points, free, 2, hold2),
-    ]
+    candidates = [solve_fairing(stiff, mass, points, free, 2, hold2)]
+    # Its score does not depend on the bound as long as that is at least its own move.
+    scores = fill_scores(candidates, reference, sub, free,
+                         move_bound(candidates, reference, free))
+    if surface_curvature is not None and evenly_curved(scores[0], free, sub, surface_curvature,
+                                                       region.n_domain):
+        return candidates[0]
+    candidates.append(solve_fairing(k_iso, mass, points, free, 2, hold2))
     bound = move_bound(candidates, reference, free)
-    scores = fill_scores(candidates, reference, sub, free, bound)
+    scores += fill_scores(candidates[1:], reference, sub, free, bound)
     if scores[1] < scores[0]:
         # The curvature fill refines the isotropic one (it keeps a constant curvature where the
         # biharmonic sags). Where the anisotropic fill beats the isotropic one it never won on
@@ -1102,6 +1140,12 @@ def converged_fill(
         scores += fill_scores(candidates[2:], reference, sub, free, bound)
     return candidates[int(np.argmin(scores))]
 
+
+# evenly_curved: a fill's RMS change of mean curvature across an edge, as a fraction of the
+# surroundings' RMS mean curvature. On the clean quality cases and the sweep, every frame where
+# the judge preferred another fill had 7.6x this or more (a flat ridge, where both fills are
+# exact); 27 of the 136 frames where it kept the anisotropic fill had less (necks).
+EVEN_FILL = 0.003
 
 # The triharmonic fill is a candidate where the fitted mean curvature around the dent varies
 # (standard deviation times the half-width, in radians) by more than this: 0.05-0.09 on the
@@ -1230,7 +1274,9 @@ def dentfair_frame(
         # (12 lower, none higher); the noisy spheres, ridges and irregular sheet rise by
         # 0.005-0.034.
         fill = "biharmonic" if denoised and options.fill == "auto" else options.fill
-        solved = converged_fill(p, p_in, free, region, tensors, normals, fill, hold, sigma * h)
+        surface = 0.5 * (k1 + k2) if options.curvature_guidance > 0 else None
+        solved = converged_fill(p, p_in, free, region, tensors, normals, fill, hold, sigma * h,
+                                surface)
         weight = envelope_weight(e, options.envelope_sweeps)
         fixed = p_in + weight[:, None] * (normal_part(solved - p_in, solved, sub) + slide)
 

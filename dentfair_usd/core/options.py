@@ -56,8 +56,10 @@ class DentFairOptions:
         surrounding curvature across the dent (exact on spheres; isotropic operator
         recommended, it can diverge with a strongly anisotropic one). ``"chord"``: eq. 3 run to
         convergence, a straight chord across the dent (the paper's fixed point). ``"auto"``
-        (default): computes the anisotropic and isotropic biharmonic fills, and when the
-        isotropic one is the smoother of the two also two isotropic curvature fills (carrying
+        (default): computes the anisotropic biharmonic fill, and unless its mean curvature
+        changes across the fill by less than 0.3 % of the surroundings' (nothing could then be
+        told to be more even) also the isotropic one, and when that is the smoother of the two
+        also two isotropic curvature fills (carrying
         the operator's own curvature and the quadric fit's) and, where the fitted curvature
         around the dent varies (a wave), the isotropic triharmonic fill; it keeps the one whose
         mean curvature varies least over the fill. On a denoised region (see ``denoise``) it takes

@@ -13,6 +13,7 @@ from dentfair_usd.core.fairing import (
     curvature_excess,
     dent_zone,
     diffusion_tensors,
+    evenly_curved,
     explicit_fairing,
     factor_spd,
     fem_triangles,
@@ -447,15 +448,16 @@ def test_auto_fill_builds_the_curvature_fill_only_when_the_isotropic_fill_wins(n
     real_scores = fairing.fill_scores
     monkeypatch.setattr(fairing, "fill_scores",
                         lambda *a, **k: scores.append(real_scores(*a, **k)) or scores[-1])
-    remove_dents(neck.dented, neck.counts, neck.indices, neck.envelope)
-    # A neck: the anisotropic fill is the smoother one, so no curvature fill is built.
-    assert scores[0][0] < scores[0][1]
+    remove_dents(neck.dented, neck.counts, neck.indices, neck.envelope, curvature_guidance=0.0)
+    # A neck: the anisotropic fill is the smoother one, so no curvature fill is built. (Without
+    # the guidance fit there is no surface curvature, so the isotropic fill is always judged.)
+    assert len(scores) == 2 and scores[0][0] < scores[1][0]
     assert calls == []
     # Forcing the isotropic fill to look smoother brings both curvature fills in (the
     # operator's own curvature and the quadric fit's).
-    answers = iter([[1.0, 0.0], [0.5, 0.6]])
+    answers = iter([[1.0], [0.0], [0.5, 0.6]])
     monkeypatch.setattr(fairing, "fill_scores", lambda *a, **k: next(answers))
-    remove_dents(neck.dented, neck.counts, neck.indices, neck.envelope)
+    remove_dents(neck.dented, neck.counts, neck.indices, neck.envelope, curvature_guidance=0.0)
     assert calls == [1, 1]
 
 
@@ -610,3 +612,55 @@ def test_auto_builds_the_triharmonic_fill_only_where_the_curvature_varies(
     fairer.fix(case.dented[8], case.envelope)
     assert orders[:2] == [2, 2]  # the anisotropic and isotropic biharmonic fills
     assert (3 in orders) is built
+
+
+def test_evenly_curved_compares_the_fill_with_the_surroundings_curvature():
+    from dentfair_usd.core.fairing import EVEN_FILL
+
+    p, topo = _sheet()
+    free = np.abs(p[:, 0]) < 0.3
+    n_edges = int(np.count_nonzero(free[topo.edges[:, 0]] | free[topo.edges[:, 1]]))
+    h = np.full(len(p), -0.5)  # the surroundings' mean curvature, as on a unit cylinder
+    limit = n_edges * (EVEN_FILL * 0.5) ** 2  # the roughness at the threshold
+    assert evenly_curved(0.5 * limit, free, topo, h, len(p))
+    assert not evenly_curved(2.0 * limit, free, topo, h, len(p))
+    # Only the fixed vertices count: a dent's own curvature does not raise the bar.
+    assert not evenly_curved(2.0 * limit, free, topo, np.where(free, 100.0, -0.5), len(p))
+    # Nothing to compare with (a plane, or no fixed vertex): the full judge decides.
+    assert not evenly_curved(0.0, free, topo, np.zeros(len(p)), len(p))
+    assert not evenly_curved(0.0, np.ones(len(p), bool), topo, h, len(p))
+
+
+def test_auto_keeps_an_evenly_curved_anisotropic_fill_as_the_judge_would(monkeypatch):
+    """A ring dent on a cylinder: the anisotropic fill is as evenly curved as the cylinder, so
+    fill="auto" builds no other fill, and returns exactly what the full judge returns."""
+    from dentfair_usd.core import fairing as fairing_module
+    from dentfair_usd.core.pipeline import DentFairer
+
+    p, c, i = synthetic.cylinder(96, 61, 1.0, 2.0)
+    topo = MeshTopology(len(p), c, i)
+    z, h = p[:, 2], 2.0 / 60
+    envelope = np.clip((12.5 * h - np.abs(z - 1.0)) / (4 * h), 0.0, 1.0)
+    dented = p - (0.05 * np.exp(-0.5 * ((z - 1.0) / (2.5 * h)) ** 2))[:, None] * \
+        vertex_normals(p, topo)
+    calls, orders = [], []
+    fill, solve = fairing_module.converged_fill, fairing_module.solve_fairing
+
+    def recording_fill(*args):
+        calls.append(args)
+        return fill(*args)
+
+    def recording_solve(stiffness, mass, points, free, order=2, hold=None):
+        orders.append(order)
+        return solve(stiffness, mass, points, free, order, hold)
+
+    monkeypatch.setattr(fairing_module, "converged_fill", recording_fill)
+    monkeypatch.setattr(fairing_module, "solve_fairing", recording_solve)
+    DentFairer(c, i, len(p)).fix(dented, envelope)
+    assert orders == [2]  # the anisotropic biharmonic fill only
+    args = calls[0]
+    assert args[-1] is not None  # the surface's curvature was passed
+    orders.clear()
+    judged = fill(*args[:-1], None)
+    assert orders == [2, 2]  # the full judge builds the isotropic fill too, and keeps this one
+    np.testing.assert_array_equal(fill(*args), judged)

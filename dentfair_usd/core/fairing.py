@@ -1138,6 +1138,8 @@ def converged_fill(
                 candidates.append(solve_fairing(k_iso, mass, points, inner, 3,
                                                 rel * mass / length**6))
         scores += fill_scores(candidates[2:], reference, sub, free, bound)
+        if len(candidates) == 5:  # the triharmonic fill must be clearly the more even
+            scores[4] *= 1.0 + HIGHER_ORDER_MARGIN
     return candidates[int(np.argmin(scores))]
 
 
@@ -1149,8 +1151,12 @@ EVEN_FILL = 0.003
 
 # The triharmonic fill is a candidate where the fitted mean curvature around the dent varies
 # (standard deviation times the half-width, in radians) by more than this: 0.05-0.09 on the
-# wave, at most 0.002 on the sphere and the saddle.
+# wave, at most 0.002 on the sphere and the saddle. It is kept only if its score is lower than
+# the others' by HIGHER_ORDER_MARGIN: on the sweep's steep waves the fills' scores (and the
+# truth's own) lie within 1-2 % of each other, whichever fill is the closer, while on `wavy`
+# the triharmonic fill is 2.7-4.3 % lower on every frame.
 VARYING_CURVATURE = 0.01
+HIGHER_ORDER_MARGIN = 0.02
 
 
 def dentfair_frame(

@@ -664,3 +664,34 @@ def test_auto_keeps_an_evenly_curved_anisotropic_fill_as_the_judge_would(monkeyp
     judged = fill(*args[:-1], None)
     assert orders == [2, 2]  # the full judge builds the isotropic fill too, and keeps this one
     np.testing.assert_array_equal(fill(*args), judged)
+
+
+@pytest.mark.parametrize("tri_score, kept", [(0.495, "isotropic"), (0.48, "triharmonic")])
+def test_auto_keeps_the_triharmonic_fill_only_when_clearly_more_even(monkeypatch, tri_score,
+                                                                       kept):
+    """Scores within HIGHER_ORDER_MARGIN (1 % lower here) keep the lower-order fill; 4 % lower
+    takes the triharmonic one."""
+    from dentfair_usd.core import cases
+    from dentfair_usd.core import fairing as fairing_module
+    from dentfair_usd.core.options import DentFairOptions
+    from dentfair_usd.core.pipeline import DentFairer
+
+    fills, kept_fill = {}, []
+    solve, fill = fairing_module.solve_fairing, fairing_module.converged_fill
+
+    def recording_solve(stiffness, mass, points, free, order=2, hold=None):
+        out = solve(stiffness, mass, points, free, order, hold)
+        fills["triharmonic" if order == 3 else
+              "isotropic" if "anisotropic" in fills else "anisotropic"] = out
+        return out
+
+    answers = iter([[1.0], [0.5], [0.6, 0.6, tri_score]])
+    monkeypatch.setattr(fairing_module, "solve_fairing", recording_solve)
+    monkeypatch.setattr(fairing_module, "fill_scores", lambda *a, **k: next(answers))
+    monkeypatch.setattr(fairing_module, "converged_fill",
+                        lambda *a: kept_fill.append(fill(*a)) or kept_fill[-1])
+    case = cases.make_case("wavy_quad")
+    DentFairer(case.face_vertex_counts, case.face_vertex_indices, case.n_vertices,
+               DentFairOptions(mode=case.mode)).fix(case.dented[8], case.envelope)
+    assert set(fills) == {"anisotropic", "isotropic", "triharmonic"}
+    np.testing.assert_array_equal(kept_fill[0], fills[kept])

@@ -62,8 +62,9 @@ class DentFairOptions:
         also two isotropic curvature fills (carrying the operator's own curvature and the
         quadric fit's) and, where the fitted curvature around the dent varies (a wave), the
         isotropic triharmonic fill; it keeps the one whose mean curvature varies least over the
-        fill. On a denoised region (see ``denoise``) it takes the anisotropic biharmonic fill,
-        since residual noise misleads that judge.
+        fill (the triharmonic one only if clearly, by 2 %). On a denoised region (see
+        ``denoise``) it takes the anisotropic biharmonic fill, since residual noise misleads
+        that judge.
     envelope_sweeps : int >= 1
         In the converged fast path, the envelope acts as eq. 3's step over this many sweeps:
         a vertex gets ``1 - (1 - e)^n`` of the correction (1: exactly ``e``).

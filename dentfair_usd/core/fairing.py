@@ -831,8 +831,7 @@ def dent_zone(
     if width <= 0 or not reached.any():
         return reached.astype(np.float64), float(ring.max() + 1)
     excess = sign * (curvature - np.median(curvature[reached]))
-    r = ring[reached]
-    mean = np.bincount(r, weights=excess[reached]) / np.maximum(np.bincount(r), 1)
+    mean = _ring_mean(ring, excess)
     below = np.flatnonzero(mean[1:] <= 0)
     if below.size == 0:
         return reached.astype(np.float64), float(ring.max() + 1)
@@ -904,10 +903,8 @@ def half_max_radius(
     -------
     float, in rings (the reached rings' count where the excess never halves).
     """
-    reached = ring >= 0
     peak = float(np.median(excess[seeds]))
-    e = np.sign(peak) * excess[reached]
-    mean = np.bincount(ring[reached], weights=e) / np.maximum(np.bincount(ring[reached]), 1)
+    mean = _ring_mean(ring, np.sign(peak) * excess)
     half = 0.5 * abs(peak)
     below = np.flatnonzero(mean[1:] <= half)
     if below.size == 0:
@@ -972,6 +969,13 @@ def curvature_excess(
     length = max(NOISY_BACKGROUND_LENGTH if denoised else BACKGROUND_LENGTH,
                  BACKGROUND_PER_WIDTH * r50)
     return k - curvature_background(k, smoother, length, prior=outside)
+
+
+def _ring_mean(ring: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """(R,) mean of ``values`` over each ring of the reached vertices (``ring >= 0``)."""
+    reached = ring >= 0
+    r = ring[reached]
+    return np.bincount(r, weights=values[reached]) / np.maximum(np.bincount(r), 1)
 
 
 def _mask(index: np.ndarray, n: int) -> np.ndarray:
@@ -1125,6 +1129,7 @@ def converged_fill(
             curvature_fill(k_iso, mass, points, free, sub, iso, tris, tri_w, pattern=pat,
                            mean_curvature=fitted, hold=hold1),
         ]
+        triharmonic = None
         if np.std(fitted[coupled]) * length > VARYING_CURVATURE:
             # The curvature fills carry the surroundings' curvature harmonically; where it
             # varies around the dent (a wave) the triharmonic fill follows it better (the wave
@@ -1135,11 +1140,12 @@ def converged_fill(
             edge = np.asarray(abs(k_iso[:, region.n_region:]).sum(axis=1)).ravel() > 0
             inner = free & ~edge
             if inner.any():
+                triharmonic = len(candidates)
                 candidates.append(solve_fairing(k_iso, mass, points, inner, 3,
                                                 rel * mass / length**6))
         scores += fill_scores(candidates[2:], reference, sub, free, bound)
-        if len(candidates) == 5:  # the triharmonic fill must be clearly the more even
-            scores[4] *= 1.0 + HIGHER_ORDER_MARGIN
+        if triharmonic is not None:  # it must be clearly the more even
+            scores[triharmonic] *= 1.0 + HIGHER_ORDER_MARGIN
     return candidates[int(np.argmin(scores))]
 
 

@@ -133,9 +133,16 @@ _WORKER_ENV = {"PXR_WORK_THREAD_LIMIT": "1", "TF_ENV_SETTING_ALERTS_ENABLED": "0
 
 
 def _init_worker() -> None:
-    """Process-pool initialiser: one USD work thread per process, schema registered."""
+    """Process-pool initialiser: one USD work thread per process, schema registered, and the
+    frame path's modules imported (about 0.6 s, paid while the parent plans the job)."""
     os.environ.update(_WORKER_ENV)
+    import dentfair_usd.core  # noqa: F401
     import dentfair_usd.usd  # noqa: F401  (registers DentFairAPI before any stage opens)
+    import dentfair_usd.usd.reading  # noqa: F401
+
+
+def _ready() -> None:
+    """No-op task: submitting one per worker makes the pool start every process at once."""
 
 
 def _reader(input_path: str):
@@ -192,25 +199,44 @@ def _in_process(tasks: list[Task]) -> Iterator[list[FrameOutput]]:
         _STATE.update(reader=None, fairers={})
 
 
-def _local_pool(tasks: list[Task], workers: int) -> Iterator[list[FrameOutput]]:
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
+class _LocalPool:
+    """Local worker processes, started as soon as the job knows it needs them.
 
-    # Spawned children copy os.environ at start: set the limit before they import pxr (the
-    # initialiser sets it too, for start methods that fork).
-    old = {k: os.environ.get(k) for k in _WORKER_ENV}
-    os.environ.update(_WORKER_ENV)
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
-                               initializer=_init_worker)
-    try:
-        yield from _windowed(tasks, lambda task: pool.submit(process_frame, *task), 2 * workers)
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
-        for k, v in old.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+    ``run_fix`` creates it before it opens and plans the stage, so the workers' start-up
+    (interpreter and imports) overlaps the parent's own set-up instead of following it.
+    """
+
+    def __init__(self, workers: int) -> None:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        self.workers = workers
+        # Spawned children copy os.environ at start: set the limit before they import pxr
+        # (the initialiser sets it too, for start methods that fork).
+        old = {k: os.environ.get(k) for k in _WORKER_ENV}
+        os.environ.update(_WORKER_ENV)
+        try:
+            self._pool = ProcessPoolExecutor(max_workers=workers,
+                                             mp_context=mp.get_context("spawn"),
+                                             initializer=_init_worker)
+            # The pool spawns a process per submission while none is idle.
+            for _ in range(workers):
+                self._pool.submit(_ready)
+        finally:
+            for k, v in old.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
+
+    def run(self, tasks: list[Task]) -> Iterator[list[FrameOutput]]:
+        """Results of ``tasks`` in order, ``2 * workers`` in flight."""
+        return _windowed(tasks, lambda task: self._pool.submit(process_frame, *task),
+                         2 * self.workers)
+
+    def close(self) -> None:
+        """Cancel what is queued and wait for the processes to exit."""
+        self._pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _dask(tasks: list[Task], address: str) -> Iterator[list[FrameOutput]]:
@@ -252,12 +278,12 @@ def _windowed(tasks: list[Task], submit: Callable[[Task], Any],
             fut.cancel()
 
 
-def _executor(tasks: list[Task], workers: int, scheduler: str | None):
+def _executor(tasks: list[Task], pool: _LocalPool | None, scheduler: str | None):
     if scheduler:
         return _dask(tasks, scheduler)
-    if workers <= 1 or len(tasks) <= 1:
+    if pool is None:
         return _in_process(tasks)
-    return _local_pool(tasks, min(workers, len(tasks)))
+    return pool.run(tasks)
 
 
 # --- jobs -------------------------------------------------------------------------------------
@@ -274,10 +300,27 @@ def run_fix(req: FixRequest, progress: ProgressFn | None = None) -> FixSummary:
     FixSummary
     """
     from .usd.errors import DentFairInputError
+
+    t0 = time.perf_counter()
+    if req.workers < 1:
+        raise DentFairInputError(f"--workers must be >= 1, got {req.workers}")
+    # Local workers start first: their start-up overlaps opening and planning the stage.
+    pool = None
+    if req.workers > 1 and not req.scheduler and (req.frames is None or len(req.frames) > 1):
+        pool = _LocalPool(req.workers)
+    try:
+        return _fix(req, pool, progress, t0)
+    finally:
+        if pool is not None:
+            pool.close()
+
+
+def _fix(req: FixRequest, pool: _LocalPool | None, progress: ProgressFn | None,
+         t0: float) -> FixSummary:
+    from .usd.errors import DentFairInputError
     from .usd.reading import open_stage, plan_meshes
     from .usd.writing import OverrideWriter, check_output_path, write_composed_stage
 
-    t0 = time.perf_counter()
     stage = open_stage(req.input)
     input_path = stage.GetRootLayer().realPath or os.path.abspath(req.input)
     output = check_output_path(req.output, inputs=[input_path])
@@ -287,8 +330,6 @@ def run_fix(req: FixRequest, progress: ProgressFn | None = None) -> FixSummary:
         if composed == output:
             raise DentFairInputError("--stage must differ from the override layer (-o)",
                                      file=req.composed)
-    if req.workers < 1:
-        raise DentFairInputError(f"--workers must be >= 1, got {req.workers}")
     plans = plan_meshes(stage, req.prims, req.frames, req.overrides)
     # One task per time code, holding every mesh sampled there; the default time goes first.
     by_time: dict[float | None, list] = {}
@@ -302,7 +343,7 @@ def run_fix(req: FixRequest, progress: ProgressFn | None = None) -> FixSummary:
     all_times = [t for t in times if t is not None]
     with OverrideWriter(output, stage.GetRootLayer(), [p.path for p in plans],
                         req.flush_bytes) as writer:
-        for done, outputs in enumerate(_executor(tasks, req.workers, req.scheduler), 1):
+        for done, outputs in enumerate(_executor(tasks, pool, req.scheduler), 1):
             for o in outputs:
                 writer.set_points(o.path, o.time, o.points)
                 stats[o.path].append({

@@ -1,3 +1,4 @@
+import multiprocessing as mp
 import sys
 from pathlib import Path
 
@@ -7,7 +8,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent / "usd"))
 from stages import write_mesh_stage  # noqa: E402
 
-from dentfair_usd.runner import FixRequest, _windowed, run_fix  # noqa: E402
+from dentfair_usd.runner import FixRequest, _LocalPool, _windowed, run_fix  # noqa: E402
 from dentfair_usd.usd import DentFairInputError  # noqa: E402
 
 PRIM = "/World/Geo/Body"
@@ -97,3 +98,20 @@ def test_worker_side_input_error_crosses_processes(tmp_path):
         run_fix(req)
     assert e.value.frame == 1003.0 and e.value.prim == PRIM and "288 values" in str(e.value)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["shot.usda"]
+
+
+def test_local_pool_starts_every_worker_at_once():
+    """Workers start when the pool is made (before the stage is planned), and exit on close."""
+    pool = _LocalPool(2)
+    try:
+        assert len(mp.active_children()) == 2
+    finally:
+        pool.close()
+    assert mp.active_children() == []
+
+
+def test_bad_input_with_workers_leaves_no_process(tmp_path):
+    with pytest.raises(DentFairInputError, match="missing.usda"):
+        run_fix(FixRequest(input=str(tmp_path / "missing.usda"),
+                           output=str(tmp_path / "o.usdc"), workers=2))
+    assert mp.active_children() == [] and list(tmp_path.iterdir()) == []

@@ -35,8 +35,10 @@ Measurements, each in a fresh subprocess (so peak RSS is that run's alone; it is
   ``mesh x2``) on every frame of one loop, alternating which goes first, each read and written;
   the median of the per-frame ratios, beside the ratio of the two loops' medians.
 - ``dentfair CLI``: the real command line, ``python -m dentfair_usd fix ... --workers N``, on
-  1 worker and on all cores; the run time it prints (``Processed N frame(s) in X s``: stage open,
-  set-up, frames, commit; not Python start-up) and the wall time, both per frame.
+  1 worker and on all cores, in ``--cli-pairs`` (3) pairs in ABBA order; the run time it
+  prints (``Processed N frame(s) in X s``: stage open, set-up, frames, commit; not Python
+  start-up) and the wall time, both per frame, of each side's median run. The throughput ratio
+  is the median of the pairs' ratios: the two runs of a pair saw the same state of the host.
 - ``memory``: the CLI with ``--memory-method`` on ``--memory-workers`` (default 1) for
   ``--memory-base-frames`` (48) and for ``--memory-frames`` (480) frames of the same stage; peak
   RSS of each. ``--memory-method auto`` (the default) uses dentfair when the two runs fit
@@ -447,6 +449,11 @@ def same_samples(a: Path, b: Path) -> bool:
 
 # --- reporting --------------------------------------------------------------------------------
 
+def median_run(runs: list[dict]) -> dict:
+    """The run of median ``run`` time (the lower middle one of an even count)."""
+    return sorted(runs, key=lambda r: r["run"])[(len(runs) - 1) // 2]
+
+
 def median_ms(values: list[float]) -> float:
     return 1e3 * float(np.median(values)) if values else math.nan
 
@@ -530,6 +537,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                     help="the 'all cores' worker count (default: CPUs available)")
     ap.add_argument("--repeats", type=int, default=None,
                     help="repeats of the cheap loops (I/O floor, peer); default 3, --quick 1")
+    ap.add_argument("--cli-pairs", type=int, default=None,
+                    help="1-worker / all-core CLI run pairs, alternating (default 3, --tiny 1)")
     ap.add_argument("--dentfair-repeats", type=int, default=1,
                     help="repeats of the dentfair loops (default 1)")
     ap.add_argument("--quick", action="store_true", help="fewer frames and repeats")
@@ -549,8 +558,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         args.memory_frames = 20 if args.tiny else 480
     if args.repeats is None:
         args.repeats = 1 if args.tiny else 3
+    if args.cli_pairs is None:
+        args.cli_pairs = 1 if args.tiny else 3
     counts = (args.frames, args.memory_base_frames, args.memory_frames, args.repeats,
-              args.dentfair_repeats, args.memory_workers)
+              args.dentfair_repeats, args.memory_workers, args.cli_pairs)
     if min(counts) < 1:
         ap.error("frame counts, repeats and worker counts must be >= 1")
     return args
@@ -612,13 +623,20 @@ def main(argv: list[str] | None = None) -> int:
             scale[key] = run_loop("scale", stages["base"], tmp / f"out_scale_{key}.usdc", fr,
                                   "dentfair", env, other=stages[key])
 
-        clis: dict[str, dict] = {}
-        log("dentfair CLI, 1 worker")
-        clis["1"] = run_cli(stages["base"], tmp / "cli_1.usdc", fr, 1, None, env)
-        log(f"dentfair CLI, {workers_all} workers")
-        clis["all"] = run_cli(stages["base"], tmp / "cli_all.usdc", fr, workers_all, None, env)
-        identical = same_samples(tmp / "cli_1.usdc", tmp / "cli_all.usdc")
-        loop_matches = same_samples(tmp / "cli_1.usdc", tmp / "out_product_base.usdc")
+        # 1 worker and all cores in pairs, in ABBA order: the host's drift over the pairs
+        # moves both sides of each pair alike.
+        cli_runs: dict[str, list[dict]] = {"1": [], "all": []}
+        for k in range(args.cli_pairs):
+            for key in ("1", "all") if k % 2 == 0 else ("all", "1"):
+                n = 1 if key == "1" else workers_all
+                log(f"dentfair CLI, {n} worker(s) (pair {k + 1}/{args.cli_pairs})")
+                cli_runs[key].append(run_cli(stages["base"], tmp / f"cli_{key}_{k}.usdc", fr, n,
+                                             None, env))
+        outputs = [tmp / f"cli_{key}_{k}.usdc" for k in range(args.cli_pairs)
+                   for key in ("1", "all")]
+        identical = all(same_samples(outputs[0], o) for o in outputs[1:])
+        loop_matches = same_samples(outputs[0], tmp / "out_product_base.usdc")
+        clis = {key: median_run(runs) for key, runs in cli_runs.items()}
 
         mem_method, mem_why = args.memory_method, "chosen with --memory-method"
         reuse = args.memory_base_frames == args.frames and args.memory_workers == 1
@@ -661,7 +679,8 @@ def main(argv: list[str] | None = None) -> int:
     results["paired"] = paired
     results["paired_fast"] = paired_fast
     results["scale"] = scale
-    results["cli"] = clis | {"mem_short": mem_short, "mem_long": mem_long}
+    results["cli"] = clis | {"mem_short": mem_short, "mem_long": mem_long,
+                             "pairs": cli_runs}
 
     rows = []
     for label, fig in figs.items():
@@ -678,10 +697,11 @@ def main(argv: list[str] | None = None) -> int:
         cli_rows.append((f"memory: CLI {mem_method}", mem_short))
     cli_rows.append((f"memory: CLI {mem_method}", mem_long))
     for label, c in cli_rows:
+        n_runs = args.cli_pairs if label.startswith("dentfair CLI") else 1
         rows.append([label, count(b.n_points), count(b.n_painted), str(c["frames"]),
                      str(c["workers"]), "–", "–", "–", "–", "–",
                      f1(1e3 * c["run"] / c["frames"]), f1(1e3 * c["wall"] / c["frames"]),
-                     f2(c["cpu"] / c["wall"]), f"{c['rss_mb']:.0f}", "1"])
+                     f2(c["cpu"] / c["wall"]), f"{c['rss_mb']:.0f}", str(n_runs)])
     header = ["measurement", "mesh", "painted", "frames", "workers", "ms/frame", "read",
               "compute", "write", "setup s", "run ms/frame", "wall ms/frame", "CPU/wall",
               "peak RSS MB", "runs"]
@@ -705,8 +725,11 @@ def main(argv: list[str] | None = None) -> int:
         return float(np.median(two / one))
 
     r_reg_p, r_mesh_p = scale_ratio(scale["region2"]), scale_ratio(scale["mesh2"])
-    r_thr = clis["1"]["run"] / clis["all"]["run"] if clis["all"]["run"] > 0 else math.nan
-    r_thr_wall = clis["1"]["wall"] / clis["all"]["wall"]
+    # Per pair, then the median: each pair's two runs saw the same state of the host.
+    pairs = list(zip(cli_runs["1"], cli_runs["all"], strict=True))
+    pair_thr = [one["run"] / (al["run"] or math.nan) for one, al in pairs]
+    r_thr = float(np.median(pair_thr))
+    r_thr_wall = float(np.median([one["wall"] / al["wall"] for one, al in pairs]))
     r_reg = reg2["total"] / base["total"]
     r_mesh = mesh2["total"] / base["total"]
     r_io = io2["total"] / io1["total"]
@@ -722,8 +745,9 @@ def main(argv: list[str] | None = None) -> int:
          "ratios)", f2(r_paired), "", ""],
         ["  fast preset (--fill biharmonic --curvature-guidance 0) / peer, paired",
          f2(r_paired_fast), "", ""],
-        [f"{workers_all} workers / 1 worker throughput (CLI run time)", f2(r_thr), ">= 1.7",
-         ok(r_thr >= 1.7)],
+        [f"{workers_all} workers / 1 worker throughput (CLI run time, median of "
+         f"{args.cli_pairs} alternating pairs)", f2(r_thr), ">= 1.7", ok(r_thr >= 1.7)],
+        ["  the pairs", ", ".join(f2(r) for r in pair_thr), "", ""],
         ["  same, wall time (Python start-up included)", f2(r_thr_wall), "", ""],
         ["region x2 / base, per frame (loop medians)", f2(r_reg), "<= 2.2", ok(r_reg <= 2.2)],
         ["  same, paired: both on every frame of one loop, alternating", f2(r_reg_p), "<= 2.2",

@@ -57,7 +57,8 @@ def test_frames_dent_and_motion(bench):
 
 def test_tiny_run_end_to_end(tmp_path):
     out = tmp_path / "speed.json"
-    p = subprocess.run([sys.executable, str(SCRIPT), "--tiny", "--markdown", "--json", str(out)],
+    p = subprocess.run([sys.executable, str(SCRIPT), "--tiny", "--cli-pairs", "2", "--markdown",
+                        "--json", str(out)],
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr[-3000:]
     assert "| measurement | mesh |" in p.stdout and "| ratio | value |" in p.stdout
@@ -66,6 +67,11 @@ def test_tiny_run_end_to_end(tmp_path):
     n_all = data["cli"]["all"]["workers"]
     assert data["ratios"][f"1 worker and {n_all} workers bit-identical"] == "yes"
     assert data["ratios"]["dentfair loop output = CLI 1-worker output"] == "yes"
+    pairs = data["cli"]["pairs"]  # ABBA: each side ran twice, the median run is reported
+    assert [r["workers"] for r in pairs["1"]] == [1, 1]
+    assert [r["workers"] for r in pairs["all"]] == [n_all, n_all]
+    assert data["cli"]["1"]["run"] == min(r["run"] for r in pairs["1"])
+    assert len(data["ratios"]["the pairs"].split(", ")) == 2
     assert data["cli"]["mem_long"]["frames"] == 20 and data["cli"]["mem_short"]["frames"] == 4
     paired = data["paired"]
     assert paired["frames"] == 4 and len(paired["peer"]) == 4 and min(paired["peer"]) > 0

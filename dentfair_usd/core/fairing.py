@@ -51,6 +51,7 @@ __all__ = [
     "curvature_fill",
     "converged_fill",
     "fem_pattern",
+    "FaceGradients",
     "fill_scores",
     "cotan_average",
     "is_noisy",
@@ -244,30 +245,59 @@ def stiffness_matrices(
     Ks : list of (M, M) CSR, one per tensor field
     mass : (M,) float64 lumped vertex areas
     """
-    m = points.shape[0]
-    a, b, c = (points[triangles[:, k]] for k in range(3))
-    nrm = np.cross(b - a, c - a)
-    area2 = np.linalg.norm(nrm, axis=1)
-    ok = area2 > 0
-    nh = np.divide(nrm, area2[:, None], out=np.zeros_like(nrm), where=ok[:, None])
-    # grad(phi_k) = (n x e_k) / (2A), e_k the edge opposite vertex k.
-    rot = np.stack([np.cross(nh, c - b), np.cross(nh, a - c), np.cross(nh, b - a)], axis=1)
-    coef = np.divide(tri_weights, 2.0 * area2, out=np.zeros_like(area2), where=ok)
-    if pattern is None:
-        pattern = fem_pattern(triangles, m)
-    indptr, indices, slot = pattern
-    ks = []
-    for tensors in tensor_sets:
+    grads = FaceGradients(points, triangles, tri_weights, pattern)
+    return [grads.stiffness(tensors) for tensors in tensor_sets], grads.mass
+
+
+class FaceGradients:
+    """The hat functions' gradients on every face of ``points``, to assemble FEM matrices.
+
+    Built once per frame; each :meth:`stiffness` then costs one tensor product and one
+    ``bincount``, so a matrix that may not be needed can be assembled later.
+
+    Parameters
+    ----------
+    points : (M, 3) float
+    triangles : (T, 3) int
+    tri_weights : (T,) float
+    pattern : optional
+        :func:`fem_pattern` of ``triangles``, to skip recomputing it.
+
+    Attributes
+    ----------
+    mass : (M,) float64
+        Lumped vertex areas.
+    """
+
+    def __init__(self, points: np.ndarray, triangles: np.ndarray, tri_weights: np.ndarray,
+                 pattern: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> None:
+        m = points.shape[0]
+        a, b, c = (points[triangles[:, k]] for k in range(3))
+        nrm = np.cross(b - a, c - a)
+        area2 = np.linalg.norm(nrm, axis=1)
+        ok = area2 > 0
+        nh = np.divide(nrm, area2[:, None], out=np.zeros_like(nrm), where=ok[:, None])
+        # grad(phi_k) = (n x e_k) / (2A), e_k the edge opposite vertex k.
+        self._rot = np.stack([np.cross(nh, c - b), np.cross(nh, a - c), np.cross(nh, b - a)],
+                             axis=1)
+        self._coef = np.divide(tri_weights, 2.0 * area2, out=np.zeros_like(area2), where=ok)
+        self._triangles = triangles
+        self._pattern = fem_pattern(triangles, m) if pattern is None else pattern
+        self._m = m
+        self.mass = np.bincount(triangles.ravel(),
+                                weights=np.repeat(tri_weights * area2 / 6.0, 3), minlength=m)
+
+    def stiffness(self, tensors: np.ndarray) -> sp.csr_matrix:
+        """(M, M) CSR stiffness of the (M, 3, 3) vertex ``tensors``."""
+        tris, rot = self._triangles, self._rot
+        indptr, indices, slot = self._pattern
         # The mean vertex tensor; no projection on the face plane is needed because the
         # gradients lie in that plane.
-        d = tensors[triangles[:, 0]] + tensors[triangles[:, 1]] + tensors[triangles[:, 2]]
-        local = (coef / 3.0)[:, None, None] * np.einsum("tki,tij,tlj->tkl", rot, d, rot,
-                                                        optimize=True)
+        d = tensors[tris[:, 0]] + tensors[tris[:, 1]] + tensors[tris[:, 2]]
+        local = (self._coef / 3.0)[:, None, None] * np.einsum("tki,tij,tlj->tkl", rot, d, rot,
+                                                              optimize=True)
         data = np.bincount(slot, weights=local.ravel(), minlength=indices.size)
-        ks.append(sp.csr_matrix((data, indices, indptr), shape=(m, m)))
-    mass = np.bincount(triangles.ravel(), weights=np.repeat(tri_weights * area2 / 6.0, 3),
-                       minlength=m)
-    return ks, mass
+        return sp.csr_matrix((data, indices, indptr), shape=(self._m, self._m))
 
 
 def fem_pattern(triangles: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -1088,11 +1118,8 @@ def converged_fill(
     """
     sub, tris, tri_w, pat = (region.topology, region.fem_triangles, region.fem_weights,
                              region.fem_pattern)
-    if fill == "auto":
-        iso = diffusion_tensors(np.zeros_like(normals), np.zeros(len(points)), normals, 1.0)
-        (stiff, k_iso), mass = stiffness_matrices(points, tris, tri_w, [tensors, iso], pat)
-    else:
-        stiff, mass = anisotropic_stiffness(points, tris, tri_w, tensors, pat)
+    grads = FaceGradients(points, tris, tri_w, pat)
+    stiff, mass = grads.stiffness(tensors), grads.mass
     rel = np.zeros(len(points)) if hold is None else np.asarray(hold, dtype=np.float64)
     hold1, hold2 = rel * mass / length**2, rel * mass / length**4  # for systems of order 1, 2
     if fill == "curvature":
@@ -1108,6 +1135,8 @@ def converged_fill(
     if surface_curvature is not None and evenly_curved(scores[0], free, sub, surface_curvature,
                                                        region.n_domain):
         return candidates[0]
+    iso = diffusion_tensors(np.zeros_like(normals), np.zeros(len(points)), normals, 1.0)
+    k_iso = grads.stiffness(iso)
     candidates.append(solve_fairing(k_iso, mass, points, free, 2, hold2))
     bound = move_bound(candidates, reference, free)
     scores += fill_scores(candidates[1:], reference, sub, free, bound)

@@ -4,6 +4,7 @@ import scipy.sparse as sp
 
 from dentfair_usd.core import synthetic
 from dentfair_usd.core.fairing import (
+    FaceGradients,
     Region,
     anisotropic_operator,
     anisotropic_stiffness,
@@ -47,6 +48,24 @@ def test_stiffness_matrices_match_one_assembly_per_tensor_field():
         assert abs(k - alone).max() < 1e-12 * abs(alone).max()
         np.testing.assert_array_equal(mass, m_alone)
     assert abs(ka - ki).max() > 0.1 * abs(ki).max()  # the fields really differ
+
+
+def test_face_gradients_assemble_later_the_same_matrices():
+    """``fill="auto"`` assembles the isotropic matrix only when it needs it: bit for bit the
+    matrix of a joint assembly, in either order."""
+    p, topo = _sheet(triangles=True)
+    p = p + 0.01 * np.random.default_rng(4).normal(size=p.shape)
+    n = vertex_normals(p, topo)
+    tris, w = fem_triangles(topo)
+    aniso = diffusion_tensors(np.tile([0.0, 1.0, 0.0], (len(p), 1)), np.ones(len(p)), n, 0.1)
+    iso = diffusion_tensors(np.zeros_like(p), np.zeros(len(p)), n, 1.0)
+    (ka, ki), mass = stiffness_matrices(p, tris, w, [aniso, iso])
+    grads = FaceGradients(p, tris, w)
+    later_i, later_a = grads.stiffness(iso), grads.stiffness(aniso)
+    for joint, later in ((ka, later_a), (ki, later_i)):
+        np.testing.assert_array_equal(joint.toarray(), later.toarray())
+    np.testing.assert_array_equal(grads.mass, mass)
+    assert abs(later_i @ np.ones(len(p))).max() < 1e-12  # constants are in its null space
 
 
 def test_fem_triangles_split_quads_both_ways():

@@ -61,6 +61,7 @@ __all__ = [
     "blend",
     "curvature_excess",
     "evenly_curved",
+    "fem_mean_curvature",
     "half_max_radius",
     "dentfair_frame",
 ]
@@ -640,9 +641,37 @@ def fill_scores(
     return scores
 
 
+def fem_mean_curvature(
+    stiffness: sp.spmatrix, mass: np.ndarray, points: np.ndarray, normals: np.ndarray,
+) -> np.ndarray:
+    """Mean curvature read off the isotropic FEM Laplacian: ``H = -(K x / M) . n``.
+
+    With the isotropic tensors of :func:`diffusion_tensors` (``P / 2``, trace 1) ``K x / M`` is
+    half the discrete ``-Laplace-Beltrami(x)``: the mean-curvature normal ``-H n`` in this
+    package's sign (positive where the surface bends toward its normal). Exact for the
+    operator, so it shows linear FEM's vertex pattern on alternating diagonals; rows of
+    vertices whose faces are not all present are meaningless.
+
+    Parameters
+    ----------
+    stiffness : (M, M) sparse
+        :meth:`FaceGradients.stiffness` of ``points`` with the isotropic tensors.
+    mass : (M,) float
+        Its lumped vertex areas.
+    points : (M, 3) float
+    normals : (M, 3) float, unit
+
+    Returns
+    -------
+    (M,) float64, in 1/length
+    """
+    lap = (stiffness @ points) / np.maximum(mass, 1e-300)[:, None]
+    return -np.einsum("ij,ij->i", lap, normals)
+
+
 def evenly_curved(
-    roughness: float, free: np.ndarray, topo: MeshTopology, surface_curvature: np.ndarray,
-    n_domain: int,
+    fill_curvature: np.ndarray, free: np.ndarray, topo: MeshTopology,
+    surface_curvature: np.ndarray, n_domain: int,
 ) -> bool:
     """A fill whose mean curvature changes across an edge touching the free vertices by less
     than ``EVEN_FILL`` of the surroundings' mean curvature (RMS over both): no other fill
@@ -650,8 +679,8 @@ def evenly_curved(
 
     Parameters
     ----------
-    roughness : float
-        :func:`curvature_roughness` of the fill.
+    fill_curvature : (M,) float
+        The fill's mean curvature (:func:`fem_mean_curvature`); only the domain's is read.
     free : (M,) bool
     topo : MeshTopology
     surface_curvature : (M,) float
@@ -660,12 +689,14 @@ def evenly_curved(
     n_domain : int
         The first ``n_domain`` vertices have complete neighbourhoods (:class:`Region`).
     """
-    edges = topo.edges
-    n_edges = int(np.count_nonzero(free[edges[:, 0]] | free[edges[:, 1]]))
+    e = topo.edges
+    e = e[(free[e[:, 0]] | free[e[:, 1]]) & (e[:, 0] < n_domain) & (e[:, 1] < n_domain)]
     around = np.asarray(surface_curvature, dtype=np.float64)[:n_domain][~free[:n_domain]]
-    if n_edges == 0 or around.size == 0:
+    if len(e) == 0 or around.size == 0:
         return False
-    return roughness / n_edges < EVEN_FILL**2 * float(np.mean(around**2))
+    h = np.asarray(fill_curvature, dtype=np.float64)
+    return float(np.mean((h[e[:, 0]] - h[e[:, 1]]) ** 2)) < EVEN_FILL**2 * float(
+        np.mean(around**2))
 
 
 def move_bound(linear: list[np.ndarray], points: np.ndarray, free: np.ndarray) -> float:
@@ -1129,17 +1160,21 @@ def converged_fill(
         return (solve_fairing(stiff, mass, points, free, 1, hold1) if fill == "chord"
                 else solve_fairing(stiff, mass, points, free, 2, hold2))
     candidates = [solve_fairing(stiff, mass, points, free, 2, hold2)]
-    # Its score does not depend on the bound as long as that is at least its own move.
-    scores = fill_scores(candidates, reference, sub, free,
-                         move_bound(candidates, reference, free))
-    if surface_curvature is not None and evenly_curved(scores[0], free, sub, surface_curvature,
-                                                       region.n_domain):
-        return candidates[0]
+    if surface_curvature is not None:
+        # The test reads the fill's curvature off its own FEM Laplacian: half the cost of the
+        # judge's quadric fit, and it separates better (see EVEN_FILL).
+        fill0 = candidates[0]
+        grads0 = FaceGradients(fill0, tris, tri_w, pat)
+        n0 = vertex_normals(fill0, sub)
+        iso0 = diffusion_tensors(np.zeros_like(n0), np.zeros(len(n0)), n0, 1.0)
+        h0 = fem_mean_curvature(grads0.stiffness(iso0), grads0.mass, fill0, n0)
+        if evenly_curved(h0, free, sub, surface_curvature, region.n_domain):
+            return fill0
     iso = diffusion_tensors(np.zeros_like(normals), np.zeros(len(points)), normals, 1.0)
     k_iso = grads.stiffness(iso)
     candidates.append(solve_fairing(k_iso, mass, points, free, 2, hold2))
     bound = move_bound(candidates, reference, free)
-    scores += fill_scores(candidates[1:], reference, sub, free, bound)
+    scores = fill_scores(candidates, reference, sub, free, bound)
     if scores[1] < scores[0]:
         # The curvature fill refines the isotropic one (it keeps a constant curvature where the
         # biharmonic sags). Where the anisotropic fill beats the isotropic one it never won on
@@ -1178,10 +1213,12 @@ def converged_fill(
     return candidates[int(np.argmin(scores))]
 
 
-# evenly_curved: a fill's RMS change of mean curvature across an edge, as a fraction of the
-# surroundings' RMS mean curvature. On the clean quality cases and the sweep, every frame where
-# the judge preferred another fill had 7.6x this or more (a flat ridge, where both fills are
-# exact); 27 of the 136 frames where it kept the anisotropic fill had less (necks).
+# evenly_curved: a fill's RMS change of mean curvature across an edge (its FEM Laplacian's),
+# as a fraction of the surroundings' RMS mean curvature (the quadric fit's). On the clean
+# quality cases and the sweep, every frame where the judge preferred another fill had 28x this
+# or more (a wave; with the quadric fit's curvature 7.6x); 23 of the 88 frames where it kept
+# the anisotropic fill had less (27 with the quadric fit's), necks only; the speed benchmark's
+# groove has 0.27x.
 EVEN_FILL = 0.003
 
 # The triharmonic fill is a candidate where the fitted mean curvature around the dent varies

@@ -470,11 +470,11 @@ def test_auto_fill_builds_the_curvature_fill_only_when_the_isotropic_fill_wins(n
     remove_dents(neck.dented, neck.counts, neck.indices, neck.envelope, curvature_guidance=0.0)
     # A neck: the anisotropic fill is the smoother one, so no curvature fill is built. (Without
     # the guidance fit there is no surface curvature, so the isotropic fill is always judged.)
-    assert len(scores) == 2 and scores[0][0] < scores[1][0]
+    assert len(scores) == 1 and scores[0][0] < scores[0][1]  # one call: both linear fills
     assert calls == []
     # Forcing the isotropic fill to look smoother brings both curvature fills in (the
     # operator's own curvature and the quadric fit's).
-    answers = iter([[1.0], [0.0], [0.5, 0.6]])
+    answers = iter([[1.0, 0.0], [0.5, 0.6]])
     monkeypatch.setattr(fairing, "fill_scores", lambda *a, **k: next(answers))
     remove_dents(neck.dented, neck.counts, neck.indices, neck.envelope, curvature_guidance=0.0)
     assert calls == [1, 1]
@@ -638,16 +638,44 @@ def test_evenly_curved_compares_the_fill_with_the_surroundings_curvature():
 
     p, topo = _sheet()
     free = np.abs(p[:, 0]) < 0.3
-    n_edges = int(np.count_nonzero(free[topo.edges[:, 0]] | free[topo.edges[:, 1]]))
     h = np.full(len(p), -0.5)  # the surroundings' mean curvature, as on a unit cylinder
-    limit = n_edges * (EVEN_FILL * 0.5) ** 2  # the roughness at the threshold
-    assert evenly_curved(0.5 * limit, free, topo, h, len(p))
-    assert not evenly_curved(2.0 * limit, free, topo, h, len(p))
+    # A fill whose curvature steps by s across every edge in x: RMS change s * sqrt(share).
+    e = topo.edges
+    touch = free[e[:, 0]] | free[e[:, 1]]
+    across = np.abs(p[e[touch, 0], 0] - p[e[touch, 1], 0]) > 1e-9
+    step = EVEN_FILL * 0.5 / np.sqrt(across.mean())  # the RMS change at the threshold
+    ix = np.rint((p[:, 0] + 1.0) * 10).astype(int)  # column index, 21 columns
+    assert evenly_curved(h + 0.5 * step * ix, free, topo, h, len(p))
+    assert not evenly_curved(h + 2.0 * step * ix, free, topo, h, len(p))
     # Only the fixed vertices count: a dent's own curvature does not raise the bar.
-    assert not evenly_curved(2.0 * limit, free, topo, np.where(free, 100.0, -0.5), len(p))
+    assert not evenly_curved(h + 2.0 * step * ix, free, topo, np.where(free, 100.0, -0.5),
+                             len(p))
+    # Only the domain's edges count: incomplete rows beyond it are ignored.
+    wild = np.where(np.arange(len(p)) >= len(p) - 21, 1e6, h + 0.5 * step * ix)
+    assert evenly_curved(wild, free | (np.arange(len(p)) >= len(p) - 42), topo, h,
+                         len(p) - 21)
     # Nothing to compare with (a plane, or no fixed vertex): the full judge decides.
-    assert not evenly_curved(0.0, free, topo, np.zeros(len(p)), len(p))
-    assert not evenly_curved(0.0, np.ones(len(p), bool), topo, h, len(p))
+    assert not evenly_curved(h, free, topo, np.zeros(len(p)), len(p))
+    assert not evenly_curved(h, np.ones(len(p), bool), topo, h, len(p))
+
+
+@pytest.mark.parametrize("triangles", [False, True])
+def test_fem_mean_curvature_on_a_cylinder(triangles):
+    """-1/(2R) with outward normals (convex: negative), like the quadric fit's mean curvature."""
+    from dentfair_usd.core.curvature import principal_curvatures
+    from dentfair_usd.core.fairing import FaceGradients, fem_mean_curvature
+
+    p, c, i = synthetic.cylinder(48, 31, 1.0, 2.0, triangles=triangles)
+    topo = MeshTopology(len(p), c, i)
+    n = vertex_normals(p, topo)
+    tris, w = fem_triangles(topo)
+    grads = FaceGradients(p, tris, w)
+    h = fem_mean_curvature(grads.stiffness(diffusion_tensors(np.zeros_like(p), np.zeros(len(p)),
+                                                             n, 1.0)), grads.mass, p, n)
+    inner = np.abs(p[:, 2] - 1.0) < 0.8  # away from the open ends' incomplete rows
+    np.testing.assert_allclose(h[inner], -0.5, rtol=0.01)
+    k1, k2, _, _ = principal_curvatures(p, topo, n)  # the same sign and scale (the 2-ring
+    np.testing.assert_allclose(h[inner], 0.5 * (k1 + k2)[inner], rtol=0.03)  # fit: 2 % high)
 
 
 def test_auto_keeps_an_evenly_curved_anisotropic_fill_as_the_judge_would(monkeypatch):
@@ -704,7 +732,7 @@ def test_auto_keeps_the_triharmonic_fill_only_when_clearly_more_even(monkeypatch
               "isotropic" if "anisotropic" in fills else "anisotropic"] = out
         return out
 
-    answers = iter([[1.0], [0.5], [0.6, 0.6, tri_score]])
+    answers = iter([[1.0, 0.5], [0.6, 0.6, tri_score]])
     monkeypatch.setattr(fairing_module, "solve_fairing", recording_solve)
     monkeypatch.setattr(fairing_module, "fill_scores", lambda *a, **k: next(answers))
     monkeypatch.setattr(fairing_module, "converged_fill",

@@ -892,12 +892,9 @@ def dent_zone(
     if width <= 0 or not reached.any():
         return reached.astype(np.float64), float(ring.max() + 1)
     excess = sign * (curvature - np.median(curvature[reached]))
-    mean = _ring_mean(ring, excess)
-    below = np.flatnonzero(mean[1:] <= 0)
-    if below.size == 0:
+    inflection = _crossing(_ring_mean(ring, excess), 0.0)
+    if inflection is None:
         return reached.astype(np.float64), float(ring.max() + 1)
-    last = int(below[0])  # last ring still concave; interpolate where the mean crosses zero
-    inflection = last + mean[last] / max(mean[last] - mean[last + 1], 1e-300)
     sigma = band_half_width(seeds, adjacency) - 1.0 + inflection
     peak = float(np.median(excess[seeds]))
     # A ramp, not a switch, so the zone does not jump between frames.
@@ -965,13 +962,9 @@ def half_max_radius(
     float, in rings (the reached rings' count where the excess never halves).
     """
     peak = float(np.median(excess[seeds]))
-    mean = _ring_mean(ring, np.sign(peak) * excess)
-    half = 0.5 * abs(peak)
-    below = np.flatnonzero(mean[1:] <= half)
-    if below.size == 0:
+    r = _crossing(_ring_mean(ring, np.sign(peak) * excess), 0.5 * abs(peak))
+    if r is None:
         return float(ring.max() + 1)
-    last = int(below[0])
-    r = last + (mean[last] - half) / max(mean[last] - mean[last + 1], 1e-300)
     return band_half_width(seeds, adjacency) - 1.0 + r
 
 
@@ -1037,6 +1030,22 @@ def _ring_mean(ring: np.ndarray, values: np.ndarray) -> np.ndarray:
     reached = ring >= 0
     r = ring[reached]
     return np.bincount(r, weights=values[reached]) / np.maximum(np.bincount(r), 1)
+
+
+def _crossing(mean: np.ndarray, level: float) -> float | None:
+    """Ring, interpolated, where a ring-mean profile first falls to ``level`` after ring 0;
+    ``None`` if it never does.
+
+    The fraction is clamped to its ring pair: where the seeds' own ring is already at or
+    below ``level`` (mixed valley and ridge seeds of mode ``"both"``) it is 0, not a division
+    by ~0 that sent the half-width to -1e300.
+    """
+    below = np.flatnonzero(mean[1:] <= level)
+    if below.size == 0:
+        return None
+    last = int(below[0])
+    frac = (mean[last] - level) / max(mean[last] - mean[last + 1], 1e-300)
+    return last + min(max(frac, 0.0), 1.0)
 
 
 def _mask(index: np.ndarray, n: int) -> np.ndarray:

@@ -576,6 +576,23 @@ def test_half_max_radius_scales_with_the_valley_and_ignores_a_trend():
     assert 1.8 < r[8.0] / r[4.0] < 2.2
 
 
+def test_half_widths_stay_finite_when_the_seed_ring_is_below_its_median():
+    """Mixed valley and ridge seeds (mode "both"): the seeds' ring mean can lie below half
+    their median excess. The half-widths then start at the band instead of dividing by ~0
+    (a hypothesis case read -1.5e300, and the fill's hold overflowed)."""
+    adj, x = strip_graph(120)
+    seeds = np.flatnonzero(np.abs(x - 60) <= 1)  # 27 vertices
+    ring = graph_rings(adj, seeds)
+    profile = 0.3 * np.exp(-0.5 * ((x - 60.0) / 6.0) ** 2)
+    profile[seeds] = np.where(np.arange(seeds.size) < 15, 1.0, -3.0)  # median 1, mean -0.78
+    bhw = band_half_width(seeds, adj)
+    r = half_max_radius(ring, profile, seeds, adj)
+    assert r == pytest.approx(bhw - 1.0)  # the profile is below half from the seeds on
+    # The cap on a varying background reads that radius too.
+    _, sigma = dent_zone(ring, profile, adj, seeds, 1, 3.5, background_spread=1.0)
+    assert sigma == pytest.approx(3.0 * (bhw - 1.0))
+
+
 def test_curvature_excess_seeds_a_wrinkle_along_a_wave():
     """A wrinkle across a travelling wave: against the region's median only the stretch where
     the wave's crest adds to it is seeded (8-14 seeds before); against the background the

@@ -61,7 +61,7 @@ __all__ = [
     "blend",
     "curvature_excess",
     "evenly_curved",
-    "fem_mean_curvature",
+    "cotan_mean_curvature",
     "half_max_radius",
     "dentfair_frame",
 ]
@@ -641,32 +641,48 @@ def fill_scores(
     return scores
 
 
-def fem_mean_curvature(
-    stiffness: sp.spmatrix, mass: np.ndarray, points: np.ndarray, normals: np.ndarray,
+def cotan_mean_curvature(
+    points: np.ndarray, triangles: np.ndarray, tri_weights: np.ndarray, normals: np.ndarray,
 ) -> np.ndarray:
-    """Mean curvature read off the isotropic FEM Laplacian: ``H = -(K x / M) . n``.
+    """Mean curvature from the cotangent Laplacian: ``H = (L x / A) . n / 2``.
 
-    With the isotropic tensors of :func:`diffusion_tensors` (``P / 2``, trace 1) ``K x / M`` is
-    half the discrete ``-Laplace-Beltrami(x)``: the mean-curvature normal ``-H n`` in this
-    package's sign (positive where the surface bends toward its normal). Exact for the
-    operator, so it shows linear FEM's vertex pattern on alternating diagonals; rows of
-    vertices whose faces are not all present are meaningless.
+    ``L x / A`` (cotangent weights over lumped vertex areas) is the discrete
+    Laplace-Beltrami of the position, the mean-curvature normal ``2 H n`` in this package's
+    sign (positive where the surface bends toward its normal). Exact for the operator, so it
+    shows linear FEM's vertex pattern on alternating diagonals; rows of vertices whose faces
+    are not all present are meaningless. Assembled without a matrix, in one pass over the
+    faces.
 
     Parameters
     ----------
-    stiffness : (M, M) sparse
-        :meth:`FaceGradients.stiffness` of ``points`` with the isotropic tensors.
-    mass : (M,) float
-        Its lumped vertex areas.
     points : (M, 3) float
+    triangles : (T, 3) int
+    tri_weights : (T,) float
+        Area weights (:func:`fem_triangles`).
     normals : (M, 3) float, unit
 
     Returns
     -------
     (M,) float64, in 1/length
     """
-    lap = (stiffness @ points) / np.maximum(mass, 1e-300)[:, None]
-    return -np.einsum("ij,ij->i", lap, normals)
+    m = points.shape[0]
+    corner = [points[triangles[:, k]] for k in range(3)]
+    # Edge k is opposite corner k; the cotangent at corner k is e_{k+1} . e_{k+2} over 2A,
+    # with the edges running around the face.
+    edge = [corner[(k + 2) % 3] - corner[(k + 1) % 3] for k in range(3)]
+    area2 = np.linalg.norm(np.cross(edge[0], edge[1]), axis=1)
+    w = np.divide(0.5 * tri_weights, area2, out=np.zeros_like(area2), where=area2 > 0)
+    lap = np.zeros((m, 3))
+    for k in range(3):
+        i, j = triangles[:, (k + 1) % 3], triangles[:, (k + 2) % 3]
+        cot = -np.einsum("ij,ij->i", edge[(k + 1) % 3], edge[(k + 2) % 3]) * w
+        flow = cot[:, None] * edge[k]  # from vertex i to vertex j along edge k
+        for c in range(3):
+            lap[:, c] += np.bincount(i, weights=flow[:, c], minlength=m)
+            lap[:, c] -= np.bincount(j, weights=flow[:, c], minlength=m)
+    area = np.bincount(triangles.ravel(), weights=np.repeat(tri_weights * area2 / 6.0, 3),
+                       minlength=m)
+    return 0.5 * np.einsum("ij,ij->i", lap, normals) / np.maximum(area, 1e-300)
 
 
 def evenly_curved(
@@ -680,7 +696,7 @@ def evenly_curved(
     Parameters
     ----------
     fill_curvature : (M,) float
-        The fill's mean curvature (:func:`fem_mean_curvature`); only the domain's is read.
+        The fill's mean curvature (:func:`cotan_mean_curvature`); only the domain's is read.
     free : (M,) bool
     topo : MeshTopology
     surface_curvature : (M,) float
@@ -1170,13 +1186,10 @@ def converged_fill(
                 else solve_fairing(stiff, mass, points, free, 2, hold2))
     candidates = [solve_fairing(stiff, mass, points, free, 2, hold2)]
     if surface_curvature is not None:
-        # The test reads the fill's curvature off its own FEM Laplacian: half the cost of the
-        # judge's quadric fit, and it separates better (see EVEN_FILL).
+        # The test reads the fill's curvature off its cotangent Laplacian: a fraction of the
+        # cost of the judge's quadric fit, and it separates better (see EVEN_FILL).
         fill0 = candidates[0]
-        grads0 = FaceGradients(fill0, tris, tri_w, pat)
-        n0 = vertex_normals(fill0, sub)
-        iso0 = diffusion_tensors(np.zeros_like(n0), np.zeros(len(n0)), n0, 1.0)
-        h0 = fem_mean_curvature(grads0.stiffness(iso0), grads0.mass, fill0, n0)
+        h0 = cotan_mean_curvature(fill0, tris, tri_w, vertex_normals(fill0, sub))
         if evenly_curved(h0, free, sub, surface_curvature, region.n_domain):
             return fill0
     iso = diffusion_tensors(np.zeros_like(normals), np.zeros(len(points)), normals, 1.0)
@@ -1222,7 +1235,7 @@ def converged_fill(
     return candidates[int(np.argmin(scores))]
 
 
-# evenly_curved: a fill's RMS change of mean curvature across an edge (its FEM Laplacian's),
+# evenly_curved: a fill's RMS change of mean curvature across an edge (its cotan Laplacian's),
 # as a fraction of the surroundings' RMS mean curvature (the quadric fit's). On the clean
 # quality cases and the sweep, every frame where the judge preferred another fill had 28x this
 # or more (a wave; with the quadric fit's curvature 7.6x); 23 of the 88 frames where it kept

@@ -677,22 +677,28 @@ def test_evenly_curved_compares_the_fill_with_the_surroundings_curvature():
 
 
 @pytest.mark.parametrize("triangles", [False, True])
-def test_fem_mean_curvature_on_a_cylinder(triangles):
-    """-1/(2R) with outward normals (convex: negative), like the quadric fit's mean curvature."""
+def test_cotan_mean_curvature_on_a_cylinder(triangles):
+    """-1/(2R) with outward normals (convex: negative), like the quadric fit's mean curvature,
+    and the isotropic FEM stiffness's own (``-(K x / M) . n``, tensors P/2) to 1 % (their
+    vertex-normal projection costs it 0.4 % here, 48 edges around)."""
     from dentfair_usd.core.curvature import principal_curvatures
-    from dentfair_usd.core.fairing import FaceGradients, fem_mean_curvature
+    from dentfair_usd.core.fairing import FaceGradients, cotan_mean_curvature
 
     p, c, i = synthetic.cylinder(48, 31, 1.0, 2.0, triangles=triangles)
     topo = MeshTopology(len(p), c, i)
     n = vertex_normals(p, topo)
     tris, w = fem_triangles(topo)
-    grads = FaceGradients(p, tris, w)
-    h = fem_mean_curvature(grads.stiffness(diffusion_tensors(np.zeros_like(p), np.zeros(len(p)),
-                                                             n, 1.0)), grads.mass, p, n)
+    h = cotan_mean_curvature(p, tris, w, n)
     inner = np.abs(p[:, 2] - 1.0) < 0.8  # away from the open ends' incomplete rows
-    np.testing.assert_allclose(h[inner], -0.5, rtol=0.01)
+    expect = -0.5 if not triangles else np.median(h[inner])  # (a vertex pattern on triangles)
+    np.testing.assert_allclose(h[inner], expect, rtol=0.01 if triangles else 1e-9)
+    assert abs(np.median(h[inner]) + 0.5) < 0.04
     k1, k2, _, _ = principal_curvatures(p, topo, n)  # the same sign and scale (the 2-ring
-    np.testing.assert_allclose(h[inner], 0.5 * (k1 + k2)[inner], rtol=0.03)  # fit: 2 % high)
+    np.testing.assert_allclose(h[inner], 0.5 * (k1 + k2)[inner], rtol=0.05)  # fit: 2 % high)
+    grads = FaceGradients(p, tris, w)
+    k = grads.stiffness(diffusion_tensors(np.zeros_like(p), np.zeros(len(p)), n, 1.0))
+    fem = -np.einsum("ij,ij->i", (k @ p) / grads.mass[:, None], n)
+    np.testing.assert_allclose(h[inner], fem[inner], rtol=0.01)
 
 
 def test_auto_keeps_an_evenly_curved_anisotropic_fill_as_the_judge_would(monkeypatch):

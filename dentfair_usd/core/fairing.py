@@ -52,6 +52,7 @@ __all__ = [
     "converged_fill",
     "fem_pattern",
     "FaceGradients",
+    "stencil_consistency",
     "fill_scores",
     "cotan_average",
     "is_noisy",
@@ -443,9 +444,11 @@ def curvature_fill(
         ``(k1 + k2) / 2`` from another estimator, to carry as ``eta`` instead of the operator's
         own pointwise value wherever it is not NaN (only fixed vertices coupled to free ones
         matter). For trace-1 isotropic tensors the operator is half the Laplace-Beltrami, so
-        its ``eta`` is this mean curvature. Linear FEM's pointwise value is exact for the
-        operator on quad grids but carries a vertex pattern on alternating-diagonal triangles.
-        Free vertices with a ``hold`` need it too.
+        its ``eta`` is this mean curvature times the stencil's consistency ``rho_v``
+        (:func:`stencil_consistency`, read on the input): the carried value is scaled by it at
+        each free vertex. Linear FEM's pointwise value is exact for the operator on quad grids
+        but carries a vertex pattern on alternating-diagonal triangles, which carrying it
+        blurs. Free vertices with a ``hold`` need it too.
     hold : (M,) float >= 0, optional
         As for :func:`solve_fairing` (order 1); a held vertex is also pulled toward its own
         ``(eta, tau)`` in their harmonic interpolation.
@@ -460,9 +463,13 @@ def curvature_fill(
     n0 = vertex_normals(points, topo)
     eta = np.einsum("ij,ij->i", lap, n0)
     values = np.concatenate([eta[:, None], lap - eta[:, None] * n0], axis=1)
+    rho = None
     if mean_curvature is not None:
         known = ~np.isnan(mean_curvature)
         values[known, 0] = mean_curvature[known]
+        # The operator's own normal curvature is rho_v times the mean curvature; a fill that
+        # imposed the mean curvature itself would carry rho's pattern as a bump per vertex.
+        rho = stencil_consistency(stiffness, mass, points, n0)[free][:, None]
     # Linear FEM's pointwise Laplacian carries a mesh pattern on irregular or diagonally split
     # triangles; averaging it over the fixed vertices keeps the boundary samples unbiased.
     weight = fixed.astype(np.float64)
@@ -484,11 +491,44 @@ def curvature_fill(
         carried = lu.solve(w[:, None] * values[free] - k_uf @ boundary)
         rhs0 = w[:, None] * points[free] - k_uf @ points[fixed]
         m_u = m[free][:, None]
+        eta = carried[:, :1] if rho is None else carried[:, :1] * rho
         for _ in range(max(int(normal_iterations), 1)):
             n = vertex_normals(x, topo)[free]
-            x[free] = lu.solve(rhs0 - m_u * (carried[:, :1] * n + carried[:, 1:]))
+            x[free] = lu.solve(rhs0 - m_u * (eta * n + carried[:, 1:]))
         k, m = anisotropic_stiffness(x, triangles, tri_weights, tensors, pattern)
     return x
+
+
+def stencil_consistency(
+    stiffness: sp.spmatrix, mass: np.ndarray, points: np.ndarray, normals: np.ndarray,
+) -> np.ndarray:
+    """How each row of an FEM Laplacian responds to curvature, relative to a consistent one.
+
+    ``rho_v = -(sum_j K_vj |t_vj|^2 / 2) / M_v``, ``t_vj`` the edge ``x_j - x_v`` projected on
+    ``v``'s tangent plane: the operator applied to the paraboloid of unit curvature ``|t|^2 /
+    2`` at ``v``. A consistent stencil (a regular grid, quads split both ways) gives 1 for
+    trace-1 tensors; alternating-diagonal or irregular triangles give a per-vertex pattern
+    around 1, and the normal part of ``-K x / M`` on a sphere is then ``rho_v`` times its mean
+    curvature.
+
+    Parameters
+    ----------
+    stiffness : (M, M) sparse, with trace-1 tensors (:func:`diffusion_tensors`)
+    mass : (M,) float
+    points : (M, 3) float
+    normals : (M, 3) float, unit
+
+    Returns
+    -------
+    (M,) float64, 0 where the mass is 0; meaningless for rows whose faces are not all present
+    """
+    k = sp.csr_matrix(stiffness)
+    rows = np.repeat(np.arange(k.shape[0]), np.diff(k.indptr))
+    d = points[k.indices] - points[rows]
+    n = normals[rows]
+    t2 = np.einsum("ij,ij->i", d, d) - np.einsum("ij,ij->i", d, n) ** 2
+    s = np.bincount(rows, weights=0.5 * k.data * t2, minlength=k.shape[0])
+    return np.divide(-s, mass, out=np.zeros_like(mass), where=mass > 0)
 
 
 def anisotropic_weights(
@@ -1202,8 +1242,9 @@ def converged_fill(
         # biharmonic sags). Where the anisotropic fill beats the isotropic one it never won on
         # the quality benchmark's cases (it costs ~40 % of a frame), so it is tried only here,
         # twice: carrying the operator's own curvature (exact for it on quad grids) and the
-        # quadric fit's (free of linear FEM's vertex pattern on alternating diagonals: 0.13
-        # instead of 3.9 on the triangulated sphere, where the quadric one wins).
+        # quadric fit's, scaled per vertex by the stencil's consistency (carrying the own
+        # curvature blurs linear FEM's vertex pattern on alternating diagonals: 3.9 on the
+        # triangulated sphere; the quadric one scores 0.13-0.16 unscaled, 0.090 scaled).
         coupled = np.flatnonzero(np.asarray(abs(k_iso[free]).sum(axis=0)).ravel() > 0)
         coupled = coupled[~free[coupled] | (rel[coupled] > 0)]
         k1, k2, _, _ = principal_curvatures(points, sub, normals, coupled)

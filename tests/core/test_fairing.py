@@ -502,13 +502,46 @@ def test_curvature_fill_keeps_a_sphere_with_either_curvature(triangles):
     k1, k2, _, _ = principal_curvatures(p, topo, n, coupled)
     fitted[coupled] = 0.5 * (k1 + k2)
     err = {}
-    for name, mc in (("own", None), ("fitted", fitted)):
+    truth = np.where(np.isnan(fitted), np.nan, -1.0)  # outward normals: convex, -1/R
+    for name, mc in (("own", None), ("fitted", fitted), ("true", truth)):
         x = curvature_fill(k, mass, p, free, topo, iso, tris, w, mean_curvature=mc)
         err[name] = np.abs(np.linalg.norm(x[free], axis=1) - 1.0).max()
     if triangles:
         assert err["fitted"] < 0.5 * err["own"] and err["fitted"] < 0.01
     else:
         assert err["own"] < 1e-4 and err["fitted"] < 0.01
+    # Given the true curvature, the fill keeps the operator's vertex pattern (stencil
+    # consistency): 4.1e-4 on triangles, where imposing the curvature itself left 2.5e-3.
+    assert err["true"] < 1e-3
+
+
+@pytest.mark.parametrize("triangles", [False, True])
+def test_stencil_consistency_explains_the_vertex_pattern(triangles):
+    """On a UV sphere the operator's normal curvature is rho_v times the mean curvature: a
+    pattern of 0.74-1.50 on alternating diagonals, within 1 % of 1 with quads split both
+    ways; a flat regular grid gives exactly 1."""
+    from dentfair_usd.core.fairing import stencil_consistency
+
+    p, c, i = synthetic.sphere(24, 48, 1.0, triangles=triangles)
+    topo = MeshTopology(len(p), c, i)
+    n = vertex_normals(p, topo)
+    tris, w = fem_triangles(topo)
+    k, mass = anisotropic_stiffness(p, tris, w, diffusion_tensors(np.zeros_like(p),
+                                                                   np.zeros(len(p)), n, 1.0))
+    rho = stencil_consistency(k, mass, p, n)
+    eta = np.einsum("ij,ij->i", -(k @ p) / mass[:, None], n)
+    inner = np.abs(np.arcsin(np.clip(p[:, 2], -1, 1))) < 1.2  # away from the open poles
+    np.testing.assert_allclose(eta[inner] / rho[inner], -1.0, rtol=0.005)
+    spread = rho[inner].max() - rho[inner].min()
+    assert spread > 0.5 if triangles else spread < 0.01
+    q, c, i = synthetic.sheet(9, 9, 2.0)
+    flat = MeshTopology(len(q), c, i)
+    nq = vertex_normals(q, flat)
+    tris, w = fem_triangles(flat)
+    kq, mq = anisotropic_stiffness(q, tris, w, diffusion_tensors(np.zeros_like(q),
+                                                                 np.zeros(len(q)), nq, 1.0))
+    inside = np.abs(q[:, :2]).max(axis=1) < 0.9
+    np.testing.assert_allclose(stencil_consistency(kq, mq, q, nq)[inside], 1.0, atol=1e-12)
 
 
 @pytest.mark.parametrize("triangles", [False, True])

@@ -127,9 +127,13 @@ def default_workers() -> int:
 # --- worker side ------------------------------------------------------------------------------
 
 _STATE: dict[str, Any] = {"reader": None, "fairers": {}}
-# One USD work thread per worker process (the processes are the parallelism), without the
-# banner Tf prints when an env setting differs from its default.
-_WORKER_ENV = {"PXR_WORK_THREAD_LIMIT": "1", "TF_ENV_SETTING_ALERTS_ENABLED": "0"}
+# One USD work thread and one BLAS thread per worker process (the processes are the
+# parallelism), without the banner Tf prints when an env setting differs from its default.
+# Two workers on two cores, 48 benchmark frames, three interleaved runs each: 9.1-9.3 s with
+# the BLAS cap against 9.2-9.6 s without (an earlier set gave 7.3-8.2 against 8.7-9.1 s;
+# the host drifts), so it guards against oversubscription more than it speeds up.
+_WORKER_ENV = {"PXR_WORK_THREAD_LIMIT": "1", "TF_ENV_SETTING_ALERTS_ENABLED": "0",
+               "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
 def _init_worker() -> None:
@@ -211,8 +215,8 @@ class _LocalPool:
         from concurrent.futures import ProcessPoolExecutor
 
         self.workers = workers
-        # Spawned children copy os.environ at start: set the limit before they import pxr
-        # (the initialiser sets it too, for start methods that fork).
+        # Spawned children copy os.environ at start: set the limits before they import numpy
+        # and pxr (the initialiser sets them too, for start methods that fork).
         old = {k: os.environ.get(k) for k in _WORKER_ENV}
         os.environ.update(_WORKER_ENV)
         try:

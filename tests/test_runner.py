@@ -101,13 +101,20 @@ def test_worker_side_input_error_crosses_processes(tmp_path):
 
 
 def test_local_pool_starts_every_worker_at_once():
-    """Workers start when the pool is made (before the stage is planned), and exit on close."""
+    """Workers start when the pool is made (before the stage is planned), and exit on close;
+    each runs one USD and one BLAS thread, and the parent's environment is left as it was."""
+    import os
+
+    before = dict(os.environ)
     pool = _LocalPool(2)
     try:
         assert len(mp.active_children()) == 2
+        for name in ("PXR_WORK_THREAD_LIMIT", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
+            assert pool._pool.submit(os.getenv, name).result() == "1"
     finally:
         pool.close()
     assert mp.active_children() == []
+    assert dict(os.environ) == before
 
 
 def test_bad_input_with_workers_leaves_no_process(tmp_path):

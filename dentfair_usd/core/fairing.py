@@ -228,8 +228,8 @@ def anisotropic_stiffness(
     K : (M, M) CSR, symmetric positive semi-definite
     mass : (M,) float64 lumped vertex areas
     """
-    (k,), mass = stiffness_matrices(points, triangles, tri_weights, [tensors], pattern)
-    return k, mass
+    grads = FaceGradients(points, triangles, tri_weights, pattern)
+    return grads.stiffness(tensors), grads.mass
 
 
 def stiffness_matrices(
@@ -286,8 +286,7 @@ class FaceGradients:
         self._triangles = triangles
         self._pattern = fem_pattern(triangles, m) if pattern is None else pattern
         self._m = m
-        self.mass = np.bincount(triangles.ravel(),
-                                weights=np.repeat(tri_weights * area2 / 6.0, 3), minlength=m)
+        self.mass = _lumped_mass(triangles, tri_weights, area2, m)
 
     def stiffness(self, tensors: np.ndarray) -> sp.csr_matrix:
         """(M, M) CSR stiffness of the (M, 3, 3) vertex ``tensors``."""
@@ -300,6 +299,13 @@ class FaceGradients:
                                                               optimize=True)
         data = np.bincount(slot, weights=local.ravel(), minlength=indices.size)
         return sp.csr_matrix((data, indices, indptr), shape=(self._m, self._m))
+
+
+def _lumped_mass(triangles: np.ndarray, tri_weights: np.ndarray, area2: np.ndarray,
+                 m: int) -> np.ndarray:
+    """(m,) lumped vertex areas: a third of each weighted face area (``area2`` is twice it)."""
+    return np.bincount(triangles.ravel(), weights=np.repeat(tri_weights * area2 / 6.0, 3),
+                       minlength=m)
 
 
 def fem_pattern(triangles: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -720,8 +726,7 @@ def cotan_mean_curvature(
         for c in range(3):
             lap[:, c] += np.bincount(i, weights=flow[:, c], minlength=m)
             lap[:, c] -= np.bincount(j, weights=flow[:, c], minlength=m)
-    area = np.bincount(triangles.ravel(), weights=np.repeat(tri_weights * area2 / 6.0, 3),
-                       minlength=m)
+    area = _lumped_mass(triangles, tri_weights, area2, m)
     return 0.5 * np.einsum("ij,ij->i", lap, normals) / np.maximum(area, 1e-300)
 
 

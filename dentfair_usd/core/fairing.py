@@ -1209,9 +1209,11 @@ def converged_fill(
     length : float
         The dent's half-width.
     surface_curvature : (M,) float, optional
-        The input's fitted mean curvature. With it, ``"auto"`` keeps the anisotropic fill
-        without building the others where it is as evenly curved as a fill can be measured
-        to be (:func:`evenly_curved`).
+        The mean curvature of ``points`` by :func:`principal_curvatures` (defaults) with
+        ``normals``. With it, ``"auto"`` keeps the anisotropic fill without building the
+        others where it is as evenly curved as a fill can be measured to be
+        (:func:`evenly_curved`), and the rest-curvature fill reads it instead of fitting
+        again.
 
     Returns
     -------
@@ -1252,9 +1254,12 @@ def converged_fill(
         # triangulated sphere; the quadric one scores 0.13-0.16 unscaled, 0.090 scaled).
         coupled = np.flatnonzero(np.asarray(abs(k_iso[free]).sum(axis=0)).ravel() > 0)
         coupled = coupled[~free[coupled] | (rel[coupled] > 0)]
-        k1, k2, _, _ = principal_curvatures(points, sub, normals, coupled)
         fitted = np.full(len(points), np.nan)
-        fitted[coupled] = 0.5 * (k1 + k2)
+        if surface_curvature is not None:  # that fit, already made for the whole domain
+            fitted[coupled] = surface_curvature[coupled]
+        else:
+            k1, k2, _, _ = principal_curvatures(points, sub, normals, coupled)
+            fitted[coupled] = 0.5 * (k1 + k2)
         candidates += [
             curvature_fill(k_iso, mass, points, free, sub, iso, tris, tri_w, pattern=pat,
                            hold=hold1),

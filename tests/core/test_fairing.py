@@ -769,6 +769,30 @@ def test_auto_keeps_an_evenly_curved_anisotropic_fill_as_the_judge_would(monkeyp
     np.testing.assert_array_equal(fill(*args), judged)
 
 
+def test_auto_reads_the_surface_curvature_as_its_own_fit_would(monkeypatch):
+    """A judged sphere frame (the rest-curvature fill wins): reading the guidance fit's mean
+    curvature instead of fitting the coupled vertices again changes no bit."""
+    from dentfair_usd.core import cases
+    from dentfair_usd.core import fairing as fairing_module
+    from dentfair_usd.core.options import DentFairOptions
+    from dentfair_usd.core.pipeline import DentFairer
+
+    calls, fill = [], fairing_module.converged_fill
+    monkeypatch.setattr(fairing_module, "converged_fill",
+                        lambda *a: calls.append(a) or fill(*a))
+    case = cases.make_case("sphere_quad")
+    DentFairer(case.face_vertex_counts, case.face_vertex_indices, case.n_vertices,
+               DentFairOptions(mode=case.mode)).fix(case.dented[4], case.envelope)
+    args = calls[0]
+    built = []
+    real = fairing_module.curvature_fill
+    monkeypatch.setattr(fairing_module, "curvature_fill",
+                        lambda *a, **k: built.append(k.get("mean_curvature")) or real(*a, **k))
+    with_surface = fill(*args)
+    assert len(built) == 2 and built[1] is not None  # the judge did build the curvature fills
+    np.testing.assert_array_equal(with_surface, fill(*args[:-1], None))
+
+
 @pytest.mark.parametrize("tri_score, kept", [(0.495, "isotropic"), (0.48, "triharmonic")])
 def test_auto_keeps_the_triharmonic_fill_only_when_clearly_more_even(monkeypatch, tri_score,
                                                                        kept):

@@ -14,7 +14,6 @@ area, not the mesh.
 from __future__ import annotations
 
 from collections import OrderedDict
-from collections.abc import Sequence
 
 import numpy as np
 import scipy.sparse as sp
@@ -230,25 +229,6 @@ def anisotropic_stiffness(
     """
     grads = FaceGradients(points, triangles, tri_weights, pattern)
     return grads.stiffness(tensors), grads.mass
-
-
-def stiffness_matrices(
-    points: np.ndarray,
-    triangles: np.ndarray,
-    tri_weights: np.ndarray,
-    tensor_sets: Sequence[np.ndarray],
-    pattern: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
-) -> tuple[list[sp.csr_matrix], np.ndarray]:
-    """:func:`anisotropic_stiffness` for several tensor fields on the same points, sharing
-    the face gradients (half the cost of an assembly).
-
-    Returns
-    -------
-    Ks : list of (M, M) CSR, one per tensor field
-    mass : (M,) float64 lumped vertex areas
-    """
-    grads = FaceGradients(points, triangles, tri_weights, pattern)
-    return [grads.stiffness(tensors) for tensors in tensor_sets], grads.mass
 
 
 class FaceGradients:

@@ -20,7 +20,6 @@ from dentfair_usd.core.fairing import (
     fem_triangles,
     half_max_radius,
     solve_fairing,
-    stiffness_matrices,
     zone_hold,
 )
 from dentfair_usd.core.normals import vertex_normals
@@ -35,14 +34,15 @@ def _sheet(triangles=False):
     return p, MeshTopology(len(p), c, i)
 
 
-def test_stiffness_matrices_match_one_assembly_per_tensor_field():
+def test_face_gradients_match_one_assembly_per_tensor_field():
     p, topo = _sheet(triangles=True)
     p = p + 0.01 * np.random.default_rng(3).normal(size=p.shape)  # non-planar, uneven
     n = vertex_normals(p, topo)
     tris, w = fem_triangles(topo)
     aniso = diffusion_tensors(np.tile([1.0, 0.0, 0.0], (len(p), 1)), np.ones(len(p)), n, 0.1)
     iso = diffusion_tensors(np.zeros_like(p), np.zeros(len(p)), n, 1.0)
-    (ka, ki), mass = stiffness_matrices(p, tris, w, [aniso, iso])
+    grads = FaceGradients(p, tris, w)
+    ka, ki, mass = grads.stiffness(aniso), grads.stiffness(iso), grads.mass
     for k, tensors in ((ka, aniso), (ki, iso)):
         alone, m_alone = anisotropic_stiffness(p, tris, w, tensors)
         assert abs(k - alone).max() < 1e-12 * abs(alone).max()
@@ -52,14 +52,15 @@ def test_stiffness_matrices_match_one_assembly_per_tensor_field():
 
 def test_face_gradients_assemble_later_the_same_matrices():
     """``fill="auto"`` assembles the isotropic matrix only when it needs it: bit for bit the
-    matrix of a joint assembly, in either order."""
+    matrix of an assembly in the other order."""
     p, topo = _sheet(triangles=True)
     p = p + 0.01 * np.random.default_rng(4).normal(size=p.shape)
     n = vertex_normals(p, topo)
     tris, w = fem_triangles(topo)
     aniso = diffusion_tensors(np.tile([0.0, 1.0, 0.0], (len(p), 1)), np.ones(len(p)), n, 0.1)
     iso = diffusion_tensors(np.zeros_like(p), np.zeros(len(p)), n, 1.0)
-    (ka, ki), mass = stiffness_matrices(p, tris, w, [aniso, iso])
+    first = FaceGradients(p, tris, w)
+    ka, ki, mass = first.stiffness(aniso), first.stiffness(iso), first.mass
     grads = FaceGradients(p, tris, w)
     later_i, later_a = grads.stiffness(iso), grads.stiffness(aniso)
     for joint, later in ((ka, later_a), (ki, later_i)):

@@ -144,7 +144,8 @@ def cli() -> None:
               help="Frames, e.g. 1001-1100, 1001-1100x2, 1001,1005,1010-1020. "
                    "Default: every authored time sample.")
 @click.option("--workers", type=int, default=None,
-              help="Local worker processes (default: one per CPU; 1 runs in process).")
+              help="Processes computing frames: this one and N-1 spawned children "
+                   "(default: one per CPU).")
 @click.option("--scheduler", metavar="ADDRESS",
               help="Dask distributed scheduler address (needs the dask extra).")
 @click.option("--stage", "composed", type=click.Path(dir_okay=False), metavar="COMPOSED",

@@ -1,9 +1,9 @@
 """Orchestration: the fix job, its executors (in-process, local processes, Dask) and progress.
 
-Frames go to workers that each open the stage by path (USD objects do not pickle), build one
-:class:`~dentfair_usd.core.DentFairer` per mesh and reuse it for every frame they get. Results
-come back as float32 arrays and are written by one writer in frame order, so the output does
-not depend on the number of workers. This module imports no ``pxr`` at import time: a spawned
+Frames go to workers (this process and spawned children) that each open the stage by path
+(USD objects do not pickle), build one :class:`~dentfair_usd.core.DentFairer` per mesh and
+reuse it for every frame they get. Results come back as float32 arrays and are written by one
+writer in frame order, so the output does not depend on the number of workers. This module imports no ``pxr`` at import time: a spawned
 worker must set ``PXR_WORK_THREAD_LIMIT`` before ``pxr`` loads.
 """
 
@@ -204,28 +204,30 @@ def _in_process(tasks: list[Task]) -> Iterator[list[FrameOutput]]:
 
 
 class _LocalPool:
-    """Local worker processes, started as soon as the job knows it needs them.
+    """``workers - 1`` child processes, started as soon as the job knows it needs them; this
+    process computes frames too (see :func:`_shared`), so ``workers`` processes compute.
 
-    ``run_fix`` creates it before it opens and plans the stage, so the workers' start-up
-    (interpreter and imports) overlaps the parent's own set-up instead of following it.
+    ``run_fix`` creates it before it opens and plans the stage, so the children's start-up
+    (interpreter and imports) overlaps the parent's own set-up instead of following it, and
+    the parent's first frames overlap what is left of it.
     """
 
     def __init__(self, workers: int) -> None:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
-        self.workers = workers
+        self.children = workers - 1
         # Spawned children copy os.environ at start: set the limits before they import numpy
         # and pxr (the initialiser sets them too, for start methods that fork).
         old = {k: os.environ.get(k) for k in _WORKER_ENV}
         os.environ.update(_WORKER_ENV)
         try:
-            self._pool = ProcessPoolExecutor(max_workers=workers,
+            self._pool = ProcessPoolExecutor(max_workers=self.children,
                                              mp_context=mp.get_context("spawn"),
                                              initializer=_init_worker)
-            # The pool spawns a process per submission while none is idle.
-            for _ in range(workers):
-                self._pool.submit(_ready)
+            # The pool spawns a process per submission while none is idle; a child that has
+            # run its no-op is ready for frames.
+            self._started = [self._pool.submit(_ready) for _ in range(self.children)]
         finally:
             for k, v in old.items():
                 if v is None:
@@ -233,14 +235,87 @@ class _LocalPool:
                 else:
                     os.environ[k] = v
 
+    def ready(self) -> int:
+        """How many children have started (imports done)."""
+        return sum(f.done() for f in self._started)
+
     def run(self, tasks: list[Task]) -> Iterator[list[FrameOutput]]:
-        """Results of ``tasks`` in order, ``2 * workers`` in flight."""
-        return _windowed(tasks, lambda task: self._pool.submit(process_frame, *task),
-                         2 * self.workers)
+        """Results of ``tasks`` in order, computed by the children and by this process."""
+        _STATE.update(reader=None, fairers={})
+        try:
+            yield from _shared(tasks, lambda task: self._pool.submit(process_frame, *task),
+                               lambda task: process_frame(*task), self.ready,
+                               ahead=2, limit=4 * (self.children + 1))
+        finally:
+            _STATE.update(reader=None, fairers={})
 
     def close(self) -> None:
         """Cancel what is queued and wait for the processes to exit."""
         self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+class _Computed:
+    """A task this process ran: its result, or the error it raised (re-raised in order)."""
+
+    def __init__(self, compute: Callable[[Task], Any], task: Task) -> None:
+        self.error: BaseException | None = None
+        try:
+            self.value = compute(task)
+        except Exception as exc:  # noqa: BLE001  (re-raised by result(), in frame order)
+            self.error = exc
+
+    def done(self) -> bool:
+        return True
+
+    def result(self) -> Any:
+        if self.error is not None:
+            raise self.error
+        return self.value
+
+    def cancel(self) -> bool:
+        return False
+
+
+def _shared(tasks: list[Task], submit: Callable[[Task], Any], compute: Callable[[Task], Any],
+            ready: Callable[[], int], ahead: int, limit: int) -> Iterator[Any]:
+    """Run ``tasks`` on child processes and in this process; yield results in task order.
+
+    Each ready child (``ready()`` of them) is kept ``ahead`` tasks deep through ``submit``
+    (which returns a future); between top-ups this process takes the next task itself with
+    ``compute``. Children that are still starting get nothing, so the first frames do not
+    wait for them. At most ``limit`` results are held, whatever the length of the shot. An
+    error is raised when its task's turn comes, so the first bad frame is the one reported.
+    """
+    pending: deque = deque()
+    it = iter(tasks)
+    left = True
+    try:
+        while True:
+            while pending and pending[0].done():
+                yield pending.popleft().result()
+            if left:
+                busy = sum(not isinstance(p, _Computed) and not p.done() for p in pending)
+                while busy < ahead * ready() and len(pending) < limit:
+                    task = next(it, None)
+                    if task is None:
+                        left = False
+                        break
+                    pending.append(submit(task))
+                    busy += 1
+            if left and len(pending) < limit:
+                task = next(it, None)
+                if task is None:
+                    left = False
+                else:
+                    pending.append(_Computed(compute, task))
+                    left = pending[-1].error is None  # after an error, only drain
+                    continue
+            if not pending:
+                return
+            yield pending.popleft().result()  # nothing to take: wait for the oldest
+    finally:
+        for fut in pending:
+            fut.cancel()
 
 
 def _dask(tasks: list[Task], address: str) -> Iterator[list[FrameOutput]]:

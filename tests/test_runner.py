@@ -8,7 +8,14 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent / "usd"))
 from stages import write_mesh_stage  # noqa: E402
 
-from dentfair_usd.runner import FixRequest, _LocalPool, _windowed, run_fix  # noqa: E402
+from dentfair_usd.runner import (  # noqa: E402
+    FixRequest,
+    _LocalPool,
+    _shared,
+    _windowed,
+    process_frame,
+    run_fix,
+)
 from dentfair_usd.usd import DentFairInputError  # noqa: E402
 
 PRIM = "/World/Geo/Body"
@@ -100,13 +107,13 @@ def test_worker_side_input_error_crosses_processes(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["shot.usda"]
 
 
-def test_local_pool_starts_every_worker_at_once():
-    """Workers start when the pool is made (before the stage is planned), and exit on close;
+def test_local_pool_starts_every_child_at_once():
+    """Children start when the pool is made (before the stage is planned), and exit on close;
     each runs one USD and one BLAS thread, and the parent's environment is left as it was."""
     import os
 
     before = dict(os.environ)
-    pool = _LocalPool(2)
+    pool = _LocalPool(3)  # this process and two children
     try:
         assert len(mp.active_children()) == 2
         for name in ("PXR_WORK_THREAD_LIMIT", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
@@ -115,6 +122,98 @@ def test_local_pool_starts_every_worker_at_once():
         pool.close()
     assert mp.active_children() == []
     assert dict(os.environ) == before
+
+
+def test_a_child_computes_the_same_bytes_as_this_process(tmp_path):
+    from dentfair_usd.usd.reading import open_stage, plan_meshes
+
+    src = write_mesh_stage(tmp_path / "shot.usda", frames=3, envelope="sampled")
+    plans = tuple(plan_meshes(open_stage(str(src)), [], None, {}))
+    pool = _LocalPool(2)
+    try:
+        pool._started[0].result()
+        assert pool.ready() == 1
+        for t in plans[0].times:
+            child = pool._pool.submit(process_frame, str(src), t, plans).result()
+            here = process_frame(str(src), t, plans)
+            assert child[0].points.tobytes() == here[0].points.tobytes()
+            assert child[0].n_seeds == here[0].n_seeds
+    finally:
+        pool.close()
+
+
+class _Later:
+    """A child's future, done once it has been polled ``polls`` times."""
+
+    def __init__(self, value, polls, fail=False):
+        self.value, self.polls, self.fail, self.cancelled = value, polls, fail, False
+
+    def done(self):
+        self.polls -= 1
+        return self.polls < 0
+
+    def result(self):
+        if self.fail:
+            raise ValueError(f"child {self.value}")
+        return self.value
+
+    def cancel(self):
+        self.cancelled = True
+        return True
+
+
+def _run_shared(n, ready, fail_here=(), fail_child=(), limit=4, polls=3):
+    who, held, peak = {}, [0], [0]
+
+    def submit(task):
+        who[task] = "child"
+        held[0] += 1
+        peak[0] = max(peak[0], held[0])
+        return _Later(task, polls, fail=task in fail_child)
+
+    def compute(task):
+        who[task] = "here"
+        held[0] += 1
+        peak[0] = max(peak[0], held[0])
+        if task in fail_here:
+            raise ValueError(f"here {task}")
+        return task
+
+    out = []
+    for r in _shared(list(range(n)), submit, compute, ready, ahead=2, limit=limit):
+        held[0] -= 1
+        out.append(r)
+    return out, who, peak[0]
+
+
+def test_shared_runs_here_until_a_child_is_ready():
+    out, who, _ = _run_shared(6, ready=lambda: 0)
+    assert out == list(range(6)) and set(who.values()) == {"here"}
+
+
+def test_shared_keeps_order_and_bounds_what_it_holds():
+    out, who, peak = _run_shared(20, ready=lambda: 1, limit=4)
+    assert out == list(range(20))
+    assert sorted(who) == list(range(20))  # every task taken once
+    assert 0 < list(who.values()).count("child") < 20  # both computed frames
+    assert peak <= 4
+
+
+def test_shared_raises_the_first_bad_task_and_stops_taking_tasks():
+    # task 1 goes to the child and fails there; later tasks fail here
+    with pytest.raises(ValueError, match="child 1"):
+        _run_shared(10, ready=lambda: 1, fail_child={1}, fail_here={2, 3, 4, 5, 6, 7, 8})
+    # a task computed here fails: the results before it still come out, in order
+    got, taken = [], []
+
+    def compute(t):
+        taken.append(t)
+        return 1 / (t - 3)
+
+    with pytest.raises(ZeroDivisionError):
+        for r in _shared(list(range(10)), None, compute, lambda: 0, ahead=2, limit=4):
+            got.append(r)
+    assert len(got) == 3 and taken == [0, 1, 2, 3]  # nothing taken after the bad task
 
 
 def test_bad_input_with_workers_leaves_no_process(tmp_path):

@@ -3,8 +3,9 @@
 Frames go to workers (this process and spawned children) that each open the stage by path
 (USD objects do not pickle), build one :class:`~dentfair_usd.core.DentFairer` per mesh and
 reuse it for every frame they get. Results come back as float32 arrays and are written by one
-writer in frame order, so the output does not depend on the number of workers. This module imports no ``pxr`` at import time: a spawned
-worker must set ``PXR_WORK_THREAD_LIMIT`` before ``pxr`` loads.
+writer in frame order, so the output does not depend on the number of workers. This module
+imports no ``pxr`` at import time: a spawned worker must set ``PXR_WORK_THREAD_LIMIT`` before
+``pxr`` loads.
 """
 
 from __future__ import annotations
@@ -217,6 +218,7 @@ class _LocalPool:
         from concurrent.futures import ProcessPoolExecutor
 
         self.children = workers - 1
+        self.sent = 0  # tasks handed to the children
         # Spawned children copy os.environ at start: set the limits before they import numpy
         # and pxr (the initialiser sets them too, for start methods that fork).
         old = {k: os.environ.get(k) for k in _WORKER_ENV}
@@ -241,10 +243,13 @@ class _LocalPool:
 
     def run(self, tasks: list[Task]) -> Iterator[list[FrameOutput]]:
         """Results of ``tasks`` in order, computed by the children and by this process."""
+        def submit(task: Task) -> Any:
+            self.sent += 1
+            return self._pool.submit(process_frame, *task)
+
         _STATE.update(reader=None, fairers={})
         try:
-            yield from _shared(tasks, lambda task: self._pool.submit(process_frame, *task),
-                               lambda task: process_frame(*task), self.ready,
+            yield from _shared(tasks, submit, lambda task: process_frame(*task), self.ready,
                                ahead=2, limit=4 * (self.children + 1))
         finally:
             _STATE.update(reader=None, fairers={})

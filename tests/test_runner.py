@@ -127,8 +127,9 @@ def test_local_pool_starts_every_child_at_once():
 def test_a_child_computes_the_same_bytes_as_this_process(tmp_path):
     from dentfair_usd.usd.reading import open_stage, plan_meshes
 
-    src = write_mesh_stage(tmp_path / "shot.usda", frames=3, envelope="sampled")
+    src = write_mesh_stage(tmp_path / "shot.usda", frames=5, envelope="sampled")
     plans = tuple(plan_meshes(open_stage(str(src)), [], None, {}))
+    tasks = [(str(src), t, plans) for t in plans[0].times]
     pool = _LocalPool(2)
     try:
         pool._started[0].result()
@@ -138,8 +139,14 @@ def test_a_child_computes_the_same_bytes_as_this_process(tmp_path):
             here = process_frame(str(src), t, plans)
             assert child[0].points.tobytes() == here[0].points.tobytes()
             assert child[0].n_seeds == here[0].n_seeds
+        # the pool's own run, a started child taking part: the same frames, in order
+        shared = list(pool.run(tasks))
+        assert pool.sent >= 2
     finally:
         pool.close()
+    alone = [process_frame(*task) for task in tasks]
+    assert [o[0].time for o in shared] == list(plans[0].times)
+    assert [o[0].points.tobytes() for o in shared] == [o[0].points.tobytes() for o in alone]
 
 
 class _Later:

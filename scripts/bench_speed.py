@@ -626,14 +626,13 @@ def main(argv: list[str] | None = None) -> int:
         # 1 worker and all cores in pairs, in ABBA order: the host's drift over the pairs
         # moves both sides of each pair alike.
         cli_runs: dict[str, list[dict]] = {"1": [], "all": []}
+        outputs: list[Path] = []
         for k in range(args.cli_pairs):
             for key in ("1", "all") if k % 2 == 0 else ("all", "1"):
                 n = 1 if key == "1" else workers_all
                 log(f"dentfair CLI, {n} worker(s) (pair {k + 1}/{args.cli_pairs})")
-                cli_runs[key].append(run_cli(stages["base"], tmp / f"cli_{key}_{k}.usdc", fr, n,
-                                             None, env))
-        outputs = [tmp / f"cli_{key}_{k}.usdc" for k in range(args.cli_pairs)
-                   for key in ("1", "all")]
+                outputs.append(tmp / f"cli_{key}_{k}.usdc")
+                cli_runs[key].append(run_cli(stages["base"], outputs[-1], fr, n, None, env))
         identical = all(same_samples(outputs[0], o) for o in outputs[1:])
         loop_matches = same_samples(outputs[0], tmp / "out_product_base.usdc")
         clis = {key: median_run(runs) for key, runs in cli_runs.items()}

@@ -50,7 +50,8 @@ class FixRequest:
     overrides : dict
         ``DentFairOptions`` keywords from the command line (``None`` = not given).
     workers : int
-        Local processes; 1 runs in this process.
+        Processes computing frames: this one and ``workers - 1`` children; 1 runs in this
+        process only.
     scheduler : str, optional
         Dask distributed scheduler address (needs the ``dask`` extra).
     composed : str, optional
@@ -376,6 +377,17 @@ def _settings_record(plans) -> dict[str, dict[str, Any]]:
     return {p.path: p.options.as_dict() for p in plans}
 
 
+def local_workers(req: FixRequest) -> int:
+    """Processes a local run uses: ``req.workers``, but no more than the frames asked for
+    (one task per time code; ``None`` frames are known only once the stage is planned), and
+    1 when a Dask scheduler computes."""
+    if req.scheduler:
+        return 1
+    if req.frames is not None:
+        return max(1, min(req.workers, len(set(req.frames))))
+    return req.workers
+
+
 def run_fix(req: FixRequest, progress: ProgressFn | None = None) -> FixSummary:
     """Run a fix job end to end; raises ``DentFairInputError`` for bad input (no output left).
 
@@ -389,9 +401,8 @@ def run_fix(req: FixRequest, progress: ProgressFn | None = None) -> FixSummary:
     if req.workers < 1:
         raise DentFairInputError(f"--workers must be >= 1, got {req.workers}")
     # Local workers start first: their start-up overlaps opening and planning the stage.
-    pool = None
-    if req.workers > 1 and not req.scheduler and (req.frames is None or len(req.frames) > 1):
-        pool = _LocalPool(req.workers)
+    n = local_workers(req)
+    pool = _LocalPool(n) if n > 1 else None
     try:
         return _fix(req, pool, progress, t0)
     finally:

@@ -13,6 +13,7 @@ from dentfair_usd.runner import (  # noqa: E402
     _LocalPool,
     _shared,
     _windowed,
+    local_workers,
     process_frame,
     run_fix,
 )
@@ -228,3 +229,14 @@ def test_bad_input_with_workers_leaves_no_process(tmp_path):
         run_fix(FixRequest(input=str(tmp_path / "missing.usda"),
                            output=str(tmp_path / "o.usdc"), workers=2))
     assert mp.active_children() == [] and list(tmp_path.iterdir()) == []
+
+
+def test_local_workers_never_exceed_the_frames_asked_for():
+    def req(**kw):
+        return FixRequest(input="a.usda", output="o.usdc", **kw)
+
+    assert local_workers(req(workers=8, frames=[1001.0, 1002.0])) == 2
+    assert local_workers(req(workers=8, frames=[1001.0, 1001.0])) == 1  # one time code
+    assert local_workers(req(workers=2, frames=[1001.0])) == 1
+    assert local_workers(req(workers=3)) == 3  # the frames are not known yet
+    assert local_workers(req(workers=4, scheduler="tcp://h:8786")) == 1

@@ -21,9 +21,12 @@ applies. Two extra columns: ``slide/edge``, the RMS over e>0 of the tangential p
 in mean edge lengths (the normal residual cannot see vertices sliding along the
 surface; the jitter can), and ``n-jitter``, the jitter ratio of the normal component
 ``(P - T) . n_T`` alone, which tells popping of the surface from vertices sliding along it.
-``--per-frame`` adds each method's normal residual ratio frame by frame. ``ms/frame`` is the
-wall time of the per-frame call (set-up, done once per mesh, excluded); ``--stages`` rows time
-the whole CLI run, Python start-up and USD I/O included.
+``--per-frame`` adds each method's normal residual ratio frame by frame. ``--baked-noise`` adds
+every selected noisy case again with frame 0's noise carried by the surface to every frame
+(``cases.baked_noise``), as a scan's noise is, instead of drawn anew each frame: the input's
+changes over time are then the dent's alone, and the jitter ratio is measured against them.
+``ms/frame`` is the wall time of the per-frame call (set-up, done once per mesh, excluded);
+``--stages`` rows time the whole CLI run, Python start-up and USD I/O included.
 
 Usage::
 
@@ -31,6 +34,7 @@ Usage::
     python scripts/bench_quality.py --cases 'neck*' --methods dentfair laplacian
     python scripts/bench_quality.py --markdown --json bench.json  # + the README's two tables
     python scripts/bench_quality.py --stages              # also sample_stages/NAME.usda
+    python scripts/bench_quality.py --cases '*_noisy' --baked-noise  # noise drawn once
     python scripts/bench_quality.py --no-cases --stages   # only the stages
 
 Exit status 1 if a package method moves an envelope-0 vertex (outside change != 0) or fails.
@@ -444,6 +448,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="also run sample_stages/NAME.usda (with NAME.truth.usda) via the CLI")
     ap.add_argument("--stage-dir", type=Path, default=REPO / "sample_stages")
     ap.add_argument("--no-cases", action="store_true", help="skip the in-code cases")
+    ap.add_argument("--baked-noise", action="store_true",
+                    help="also each selected noisy case with its noise baked into the surface "
+                         "(drawn once, carried by the mesh) instead of drawn every frame")
     ap.add_argument("--per-frame", action="store_true",
                     help="also print every method's normal residual ratio frame by frame")
     ap.add_argument("--export", type=Path, metavar="DIR",
@@ -460,6 +467,8 @@ def main(argv: list[str] | None = None) -> int:
         selected = case_lib.all_cases(args.cases)
         if not selected:
             ap.error(f"no case matches {args.cases}")
+        if args.baked_noise:
+            selected += [case_lib.baked_noise(c) for c in selected if c.noisy]
         for case in selected:
             res = bench_case(case, args.methods)
             results.append(res)

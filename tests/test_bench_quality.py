@@ -48,3 +48,13 @@ def test_summary_table_bolds_dentfair_only_where_it_is_lowest(bench):
     assert won[1] == "**0.050**" and won[2] == "0.000" and won[3] == "laplacian (0.800)"
     assert lost[1] == "0.900" and lost[2] == "0.200" and lost[3] == "laplacian (0.700)"
     assert np.isclose(float(lost[4]), 0.9)
+
+
+def test_baked_noise_adds_each_noisy_case_with_its_noise_drawn_once(bench, tmp_path):
+    import json
+
+    out = tmp_path / "b.json"
+    assert bench.main(["--cases", "ridge_quad*", "--methods", "laplacian", "--baked-noise",
+                       "--json", str(out)]) == 0
+    names = [c["case"] for c in json.loads(out.read_text())["cases"]]
+    assert names == ["ridge_quad", "ridge_quad_noisy", "ridge_quad_noisy_baked"]

@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import fnmatch
 import zlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
@@ -401,6 +401,38 @@ def make_case(name: str) -> DentCase:
     if base not in _BUILDERS:
         raise ValueError(f"unknown case {name!r}; known: {', '.join(CASE_NAMES)}")
     return _BUILDERS[base](noisy)
+
+
+def baked_noise(case: DentCase) -> DentCase:
+    """The noisy ``case`` with its first frame's noise baked into the surface.
+
+    A scan's noise is part of the asset: it deforms with the mesh instead of being drawn
+    anew every frame, which the noisy cases do. Here frame 0's noise vector at each vertex is
+    carried to every frame by the smallest rotation taking the truth's frame-0 vertex normal
+    to that frame's, so it stays the same on the surface, and the input's changes over time
+    are the dent's own (the temporal jitter ratio then measures the fix against those alone).
+
+    Returns
+    -------
+    DentCase
+        Named ``case.name + "_baked"``; ``case`` itself if it has no noise.
+    """
+    if not case.noisy:
+        return case
+    topo = case.topology
+    noise = case.dented[0] - case.clean_dented[0]
+    a = vertex_normals(case.truth[0], topo)
+    dented = np.empty_like(case.dented)
+    for t in range(case.n_frames):
+        b = vertex_normals(case.truth[t], topo)
+        w = np.cross(a, b)
+        c = np.einsum("ij,ij->i", a, b)[:, None]
+        wv = np.cross(w, noise)
+        # Rodrigues for the rotation a -> b: v + w x v + w x (w x v) / (1 + a.b)
+        turned = noise + wv + np.cross(w, wv) / np.maximum(1.0 + c, 1e-12)
+        dented[t] = case.clean_dented[t] + turned
+    return replace(case, name=case.name + "_baked", dented=dented,
+                   description=case.description + " (noise baked into the surface)")
 
 
 def all_cases(patterns: list[str] | tuple[str, ...] | None = None) -> list[DentCase]:

@@ -210,3 +210,26 @@ def test_dented_tube_dents_inside_the_envelope_only():
     straight = {ridge: dented_tube(depth=0.1, ridge=ridge)[1] for ridge in (False, True)}
     radius = {k: np.linalg.norm(v[:, :2], axis=1).round(9) for k, v in straight.items()}
     assert radius[False].min() == pytest.approx(0.9) and radius[True].max() == pytest.approx(1.1)
+
+
+def test_baked_noise_is_carried_by_the_surface(all_cases):
+    """Frame 0's noise on every frame, turned with the truth's normal: its normal part and
+    length per vertex stay the same, and the clean input and the truth are untouched."""
+    case = all_cases["neck_quad_noisy"]  # a bending neck: the normals turn over the shot
+    baked = cases.baked_noise(case)
+    assert baked.name == "neck_quad_noisy_baked" and baked.noisy
+    assert baked.truth is case.truth and baked.clean_dented is case.clean_dented
+    noise = baked.dented - baked.clean_dented
+    np.testing.assert_allclose(noise[0], case.dented[0] - case.clean_dented[0], atol=1e-15)
+    normal_part = [np.einsum("ij,ij->i", noise[t], vertex_normals(case.truth[t],
+                                                                case.topology))
+                   for t in range(case.n_frames)]
+    turned = np.abs(case.truth[-1] - case.truth[0]).max() > 0.05
+    assert turned
+    for t in range(1, case.n_frames):
+        np.testing.assert_allclose(np.linalg.norm(noise[t], axis=1),
+                                   np.linalg.norm(noise[0], axis=1), atol=1e-12)
+        np.testing.assert_allclose(normal_part[t], normal_part[0], atol=1e-12)
+    # drawn anew every frame, the noisy case's own noise differs from frame to frame
+    assert np.abs((case.dented[1] - case.clean_dented[1]) - noise[0]).max() > 1e-3
+    assert cases.baked_noise(all_cases["neck_quad"]) is all_cases["neck_quad"]

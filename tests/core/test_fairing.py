@@ -34,13 +34,20 @@ def _sheet(triangles=False):
     return p, MeshTopology(len(p), c, i)
 
 
-def test_face_gradients_match_one_assembly_per_tensor_field():
+def _uneven_sheet_tensors(seed, direction):
+    """A non-planar, uneven triangulated sheet, its FEM triangles, and anisotropic (along
+    ``direction``) and isotropic diffusion tensors on it."""
     p, topo = _sheet(triangles=True)
-    p = p + 0.01 * np.random.default_rng(3).normal(size=p.shape)  # non-planar, uneven
+    p = p + 0.01 * np.random.default_rng(seed).normal(size=p.shape)
     n = vertex_normals(p, topo)
     tris, w = fem_triangles(topo)
-    aniso = diffusion_tensors(np.tile([1.0, 0.0, 0.0], (len(p), 1)), np.ones(len(p)), n, 0.1)
+    aniso = diffusion_tensors(np.tile(direction, (len(p), 1)), np.ones(len(p)), n, 0.1)
     iso = diffusion_tensors(np.zeros_like(p), np.zeros(len(p)), n, 1.0)
+    return p, tris, w, aniso, iso
+
+
+def test_face_gradients_match_one_assembly_per_tensor_field():
+    p, tris, w, aniso, iso = _uneven_sheet_tensors(3, [1.0, 0.0, 0.0])
     grads = FaceGradients(p, tris, w)
     ka, ki, mass = grads.stiffness(aniso), grads.stiffness(iso), grads.mass
     for k, tensors in ((ka, aniso), (ki, iso)):
@@ -53,12 +60,7 @@ def test_face_gradients_match_one_assembly_per_tensor_field():
 def test_face_gradients_assemble_later_the_same_matrices():
     """``fill="auto"`` assembles the isotropic matrix only when it needs it: bit for bit the
     matrix of an assembly in the other order."""
-    p, topo = _sheet(triangles=True)
-    p = p + 0.01 * np.random.default_rng(4).normal(size=p.shape)
-    n = vertex_normals(p, topo)
-    tris, w = fem_triangles(topo)
-    aniso = diffusion_tensors(np.tile([0.0, 1.0, 0.0], (len(p), 1)), np.ones(len(p)), n, 0.1)
-    iso = diffusion_tensors(np.zeros_like(p), np.zeros(len(p)), n, 1.0)
+    p, tris, w, aniso, iso = _uneven_sheet_tensors(4, [0.0, 1.0, 0.0])
     first = FaceGradients(p, tris, w)
     ka, ki, mass = first.stiffness(aniso), first.stiffness(iso), first.mass
     grads = FaceGradients(p, tris, w)

@@ -14,6 +14,7 @@ import os
 import time
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -195,14 +196,21 @@ def process_frame(input_path: str, t: float | None, plans: Sequence[Any]) -> lis
 Task = tuple[str, "float | None", tuple]
 
 
-def _in_process(tasks: list[Task]) -> Iterator[list[FrameOutput]]:
-    # A fresh cache per run: a stage kept from an earlier run in this process could be stale.
+@contextmanager
+def _fresh_state() -> Iterator[None]:
+    """This process's stage and fairer cache, empty for one run and emptied after it: a stage
+    kept from an earlier run in this process could be stale."""
     _STATE.update(reader=None, fairers={})
     try:
-        for task in tasks:
-            yield process_frame(*task)
+        yield
     finally:
         _STATE.update(reader=None, fairers={})
+
+
+def _in_process(tasks: list[Task]) -> Iterator[list[FrameOutput]]:
+    with _fresh_state():
+        for task in tasks:
+            yield process_frame(*task)
 
 
 class _LocalPool:
@@ -248,12 +256,9 @@ class _LocalPool:
             self.sent += 1
             return self._pool.submit(process_frame, *task)
 
-        _STATE.update(reader=None, fairers={})
-        try:
+        with _fresh_state():
             yield from _shared(tasks, submit, lambda task: process_frame(*task), self.ready,
                                ahead=2, limit=4 * (self.children + 1))
-        finally:
-            _STATE.update(reader=None, fairers={})
 
     def close(self) -> None:
         """Cancel what is queued and wait for the processes to exit."""
@@ -267,7 +272,7 @@ class _Computed:
         self.error: BaseException | None = None
         try:
             self.value = compute(task)
-        except Exception as exc:  # noqa: BLE001  (re-raised by result(), in frame order)
+        except Exception as exc:  # re-raised by result(), in frame order
             self.error = exc
 
     def done(self) -> bool:
@@ -300,7 +305,7 @@ def _shared(tasks: list[Task], submit: Callable[[Task], Any], compute: Callable[
             while pending and pending[0].done():
                 yield pending.popleft().result()
             if left:
-                busy = sum(not isinstance(p, _Computed) and not p.done() for p in pending)
+                busy = sum(not p.done() for p in pending)  # a _Computed is always done
                 while busy < ahead * ready() and len(pending) < limit:
                     task = next(it, None)
                     if task is None:

@@ -90,6 +90,11 @@ class FrameOutput:
         RMS displacement over vertices with envelope > 0.
     moved : int
         Vertices that moved.
+    source, normals : (N, 3) float32, optional
+        The input points and their unit vertex normals, sent for a mesh with a temporal
+        window (the writer averages the corrections); ``None`` otherwise.
+    inside : (N,) bool, optional
+        Envelope > 0, with ``source``.
     """
 
     path: str
@@ -99,6 +104,9 @@ class FrameOutput:
     max_correction: float
     rms_correction: float
     moved: int
+    source: np.ndarray | None = None
+    normals: np.ndarray | None = None
+    inside: np.ndarray | None = None
 
 
 @dataclass
@@ -183,12 +191,26 @@ def process_frame(input_path: str, t: float | None, plans: Sequence[Any]) -> lis
         pts, env = reader.read(plan, t)
         res = fairer.fix(pts, env)
         fixed = res.points.astype(np.float32)
-        delta = np.linalg.norm(fixed.astype(np.float64) - pts, axis=1)
         inside = env > 0
-        rms = float(np.sqrt(np.mean(delta[inside] ** 2))) if inside.any() else 0.0
+        window = {}
+        if plan.options.temporal_window > 0:
+            from .core.normals import vertex_normals
+
+            normals = vertex_normals(pts, fairer.topology, left_handed=plan.left_handed)
+            window = dict(source=pts.astype(np.float32), normals=normals.astype(np.float32),
+                          inside=inside)
+        rms, moved = _movement(fixed, pts, inside)
         out.append(FrameOutput(plan.path, t, fixed, int(res.n_seeds), float(res.max_correction),
-                               rms, int(np.count_nonzero(delta))))
+                               rms, moved, **window))
     return out
+
+
+def _movement(fixed: np.ndarray, source: np.ndarray, inside: np.ndarray) -> tuple[float, int]:
+    """RMS displacement of ``fixed`` from ``source`` over ``inside``, and how many vertices
+    moved."""
+    delta = np.linalg.norm(fixed.astype(np.float64) - source, axis=1)
+    rms = float(np.sqrt(np.mean(delta[inside] ** 2))) if inside.any() else 0.0
+    return rms, int(np.count_nonzero(delta))
 
 
 # --- executors --------------------------------------------------------------------------------
@@ -431,25 +453,30 @@ def _fix(req: FixRequest, pool: _LocalPool | None, progress: ProgressFn | None,
             raise DentFairInputError("--stage must differ from the override layer (-o)",
                                      file=req.composed)
     plans = plan_meshes(stage, req.prims, req.frames, req.overrides)
-    # One task per time code, holding every mesh sampled there; the default time goes first.
+    # One task per time code, holding every mesh sampled there (with the samples a temporal
+    # window needs around them, computed but not written); the default time goes first.
     by_time: dict[float | None, list] = {}
     for plan in plans:
-        for t in plan.times:
+        for t in (*plan.times, *plan.context):
             by_time.setdefault(t, []).append(plan)
     times = sorted(by_time, key=lambda t: (t is not None, t or 0.0))
     tasks: list[Task] = [(input_path, t, tuple(by_time[t])) for t in times]
     stats: dict[str, list[dict[str, Any]]] = {p.path: [] for p in plans}
     settings = _settings_record(plans)
-    all_times = [t for t in times if t is not None]
+    written = sorted({t for p in plans for t in p.times}, key=lambda t: (t is not None, t or 0.0))
+    all_times = [t for t in written if t is not None]
+    windows = {p.path: _MeshWindow(p) for p in plans if p.options.temporal_window > 0}
     with OverrideWriter(output, stage.GetRootLayer(), [p.path for p in plans],
                         req.flush_bytes) as writer:
         for done, outputs in enumerate(_executor(tasks, pool, req.scheduler), 1):
             for o in outputs:
-                writer.set_points(o.path, o.time, o.points)
-                stats[o.path].append({
-                    "frame": o.time, "n_seeds": o.n_seeds, "max_correction": o.max_correction,
-                    "rms_correction": o.rms_correction, "moved": o.moved,
-                })
+                for w in (windows[o.path].outputs(o) if o.path in windows else [o]):
+                    writer.set_points(w.path, w.time, w.points)
+                    stats[w.path].append({
+                        "frame": w.time, "n_seeds": w.n_seeds,
+                        "max_correction": w.max_correction,
+                        "rms_correction": w.rms_correction, "moved": w.moved,
+                    })
             if progress:
                 progress(done, len(tasks))
         writer.commit(_layer_record(input_path, all_times, settings, stats))
@@ -459,8 +486,31 @@ def _fix(req: FixRequest, pool: _LocalPool | None, progress: ProgressFn | None,
         from .report import write_report
 
         write_report(req.report_dir, input_path, output, stats, settings)
-    return FixSummary(req.input, output, composed, req.report_dir, len(times), stats, settings,
-                      time.perf_counter() - t0)
+    return FixSummary(req.input, output, composed, req.report_dir, len(written), stats,
+                      settings, time.perf_counter() - t0)
+
+
+class _MeshWindow:
+    """A mesh's streaming temporal window (:class:`~dentfair_usd.core.temporal.TemporalWindow`)
+    and what the writer needs of its kept frames until they come out of it."""
+
+    def __init__(self, plan) -> None:  # noqa: ANN001 (a MeshPlan)
+        from .core.temporal import TemporalWindow
+
+        self.window = TemporalWindow(sorted((*plan.times, *plan.context)), plan.times,
+                                     plan.options.temporal_window)
+        self.pending: dict[float | None, tuple[int, np.ndarray]] = {}  # seeds, envelope > 0
+
+    def outputs(self, o: FrameOutput) -> Iterator[FrameOutput]:
+        """Push one frame; yield the kept frames it completes, filtered, in time order."""
+        if o.time in self.window.keep:
+            self.pending[o.time] = (o.n_seeds, o.inside)
+        for t, pts, src in self.window.push(o.time, o.source, o.points, o.normals):
+            n_seeds, inside = self.pending.pop(t)
+            fixed = pts.astype(np.float32)
+            rms, moved = _movement(fixed, src, inside)
+            top = float(np.linalg.norm(fixed - src, axis=1).max(initial=0.0))
+            yield FrameOutput(o.path, t, fixed, n_seeds, top, rms, moved)
 
 
 def _layer_record(input_path: str, times: list[float], settings: dict,

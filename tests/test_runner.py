@@ -240,3 +240,52 @@ def test_local_workers_never_exceed_the_frames_asked_for():
     assert local_workers(req(workers=2, frames=[1001.0])) == 1
     assert local_workers(req(workers=3)) == 3  # the frames are not known yet
     assert local_workers(req(workers=4, scheduler="tcp://h:8786")) == 1
+
+
+def test_temporal_window_chunks_write_what_one_run_writes(tmp_path):
+    """A chunk computes the window's samples past its ends and writes only its own frames,
+    the same bytes as one run over the shot, on 1 worker and on 2."""
+    src = write_mesh_stage(tmp_path / "shot.usda", frames=7)
+    window = {"temporal_window": 2, "method": "taubin"}  # it moves every painted vertex
+    whole = run_fix(FixRequest(input=str(src), output=str(tmp_path / "all.usdc"),
+                               overrides=window))
+    assert whole.frames == 7 and [r["frame"] for r in whole.stats[PRIM]] == list(range(1001, 1008))
+    full = _samples(tmp_path / "all.usdc")
+    chunk_frames = [1003.0, 1004.0]
+    for n in (1, 2):
+        out = tmp_path / f"chunk{n}.usdc"
+        seen: list[tuple[int, int]] = []
+        summary = run_fix(FixRequest(input=str(src), output=str(out), frames=chunk_frames,
+                                     workers=n, overrides=window),
+                          progress=lambda done, total, seen=seen: seen.append((done, total)))
+        assert summary.frames == 2
+        assert seen[-1] == (6, 6)  # 1001-1006 computed: two samples on each side
+        assert [r["frame"] for r in summary.stats[PRIM]] == chunk_frames
+        chunk = _samples(out)
+        assert sorted(chunk) == chunk_frames
+        assert all(chunk[t] == full[t] for t in chunk_frames)
+    alone = run_fix(FixRequest(input=str(src), output=str(tmp_path / "alone.usdc"),
+                               overrides={"method": "taubin"}))
+    assert alone.stats[PRIM][0]["max_correction"] > 0
+    assert _samples(tmp_path / "alone.usdc")[1004.0] != full[1004.0]
+
+
+def test_temporal_window_changes_the_points_and_reports_the_written_correction(tmp_path):
+    from pxr import Sdf
+
+    src = write_mesh_stage(tmp_path / "shot.usda", frames=5)
+    run_fix(FixRequest(input=str(src), output=str(tmp_path / "plain.usdc"),
+                       overrides={"method": "taubin"}))
+    windowed = run_fix(FixRequest(input=str(src), output=str(tmp_path / "win.usdc"),
+                                  overrides={"temporal_window": 1, "method": "taubin"}))
+    a, b = _samples(tmp_path / "plain.usdc"), _samples(tmp_path / "win.usdc")
+    assert a.keys() == b.keys() and any(a[t] != b[t] for t in a)
+    layer = Sdf.Layer.FindOrOpen(str(tmp_path / "win.usdc"))
+    ap = Sdf.Path(PRIM + ".points")
+    source = Sdf.Layer.FindOrOpen(str(src))
+    for row in windowed.stats[PRIM]:
+        t = row["frame"]
+        got = np.asarray(layer.QueryTimeSample(ap, t), dtype=np.float64)
+        inp = np.asarray(source.QueryTimeSample(ap, t), dtype=np.float64)
+        assert row["max_correction"] == pytest.approx(np.linalg.norm(got - inp, axis=1).max())
+    assert all(row["max_correction"] > 0 for row in windowed.stats[PRIM])

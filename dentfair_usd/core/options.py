@@ -79,6 +79,12 @@ class DentFairOptions:
         Final plain Laplacian sweeps that join the pulled area to the rest (paper step 7).
     baseline_iterations : int >= 1
         Sweeps of the ``laplacian`` and ``taubin`` baselines.
+    temporal_window : int >= 0
+        0 (default): every frame is fixed on its own. K > 0: the correction written at a
+        frame is the triangle-weighted average of the per-frame corrections of the K authored
+        samples on each side and its own (``core.temporal``), against shimmer where noise is
+        baked into the surface; a chunk computes the K samples past its ends. It blurs a dent
+        that moves fast, and where noise is drawn anew every frame it adds the neighbours'.
     """
 
     mode: str = "dent"
@@ -97,6 +103,7 @@ class DentFairOptions:
     iterations: int = 0
     blend_iterations: int = 0
     baseline_iterations: int = 20
+    temporal_window: int = 0
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -118,7 +125,7 @@ class DentFairOptions:
         if not float(self.zone_width) >= 0:
             raise ValueError(f"zone_width must be >= 0, got {self.zone_width}")
         for name in ("curvature_smoothing", "direction_iterations", "iterations",
-                     "blend_iterations"):
+                     "blend_iterations", "temporal_window"):
             if int(getattr(self, name)) != getattr(self, name) or getattr(self, name) < 0:
                 raise ValueError(f"{name} must be a whole number >= 0, got {getattr(self, name)}")
         n_sw = self.envelope_sweeps

@@ -57,6 +57,9 @@ class MeshPlan:
         The envelope primvar (or its indices) is time-sampled.
     settings_source : dict
         Which option came from where (``"schema"`` or ``"cli"``), for the layer's record.
+    context : tuple of float
+        Authored samples that are not processed but lie within ``options.temporal_window``
+        samples of one that is: computed for the temporal window, not written.
     """
 
     path: str
@@ -67,6 +70,7 @@ class MeshPlan:
     times: tuple[float | None, ...]
     envelope_varies: bool
     settings_source: dict[str, str] = field(default_factory=dict)
+    context: tuple[float, ...] = ()
 
 
 def open_stage(path: str | os.PathLike) -> Usd.Stage:
@@ -280,6 +284,9 @@ def plan_mesh(
     except (ValueError, TypeError) as exc:
         raise DentFairInputError(f"bad settings: {exc}", file=file, prim=path) from None
     orientation = UsdGeom.Mesh(prim).GetOrientationAttr().Get()
+    context = context_samples(list(samples), times, options.temporal_window)
+    if context:  # the window's samples must share the processed frames' topology
+        _check_topology(prim, [times[0], *context], file)
     return MeshPlan(
         path=path,
         n_points=n_points,
@@ -289,7 +296,22 @@ def plan_mesh(
         times=tuple(times),
         envelope_varies=envelope_varies,
         settings_source=source,
+        context=context,
     )
+
+
+def context_samples(samples: list[float], times: list[float | None], k: int) -> tuple[float, ...]:
+    """The authored ``samples`` within ``k`` positions of one of ``times``, not in ``times``.
+
+    >>> context_samples([1.0, 2.0, 3.0, 4.0, 5.0, 6.0], [3.0, 4.0], 1)
+    (2.0, 5.0)
+    """
+    if k <= 0 or not samples:
+        return ()
+    chosen = set(times)
+    pos = [i for i, s in enumerate(samples) if s in chosen]
+    near = {j for i in pos for j in range(max(0, i - k), min(len(samples), i + k + 1))}
+    return tuple(samples[j] for j in sorted(near) if samples[j] not in chosen)
 
 
 def plan_meshes(

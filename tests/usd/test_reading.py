@@ -6,6 +6,7 @@ from stages import dented_sheet, write_mesh_stage
 from dentfair_usd.usd import DentFairInputError
 from dentfair_usd.usd.reading import (
     FrameReader,
+    context_samples,
     open_stage,
     plan_meshes,
     read_envelope,
@@ -115,3 +116,27 @@ def test_error_names_file_prim_and_frame(tmp_path):
         plan_meshes(open_stage(path))
     msg = str(e.value)
     assert str(path) in msg and PRIM in msg and "frame 1003" in msg and "topology" in msg
+
+
+def test_context_samples_are_the_window_around_the_processed_frames():
+    samples = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0]
+    assert context_samples(samples, [3.0, 4.0], 1) == (2.0, 5.0)
+    assert context_samples(samples, [1.0], 2) == (2.0, 3.0)
+    assert context_samples(samples, [6.0], 1) == (5.0, 8.0)  # samples, not time codes
+    assert context_samples(samples, [2.0, 5.0], 1) == (1.0, 3.0, 4.0, 6.0)
+    assert context_samples(samples, [3.0], 0) == ()
+    assert context_samples([], [None], 3) == ()
+
+
+def test_plan_names_the_temporal_window_context_and_checks_its_topology(tmp_path):
+    path = write_mesh_stage(tmp_path / "s.usda", frames=6)
+    (plan,) = plan_meshes(open_stage(path), frames=[1003.0], overrides={"temporal_window": 2})
+    assert plan.times == (1003.0,) and plan.context == (1001.0, 1002.0, 1004.0, 1005.0)
+    (plan,) = plan_meshes(open_stage(path), frames=[1003.0])
+    assert plan.context == ()
+    # The topology changes at 1003: frames 1001-1002 alone are fine, not with their window.
+    path = write_mesh_stage(tmp_path / "t.usda", topology_change=True)
+    plan_meshes(open_stage(path), frames=[1001.0, 1002.0])
+    with pytest.raises(DentFairInputError) as e:
+        plan_meshes(open_stage(path), frames=[1001.0, 1002.0], overrides={"temporal_window": 1})
+    assert "frame 1003" in str(e.value) and PRIM in str(e.value)

@@ -1,0 +1,116 @@
+import numpy as np
+import pytest
+
+from dentfair_usd.core.temporal import (
+    TemporalWindow,
+    filter_sequence,
+    rotate_between,
+    window_weights,
+)
+
+
+def _unit(v):
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
+
+
+def test_rotate_between_takes_a_to_b_and_keeps_lengths_and_angles():
+    rng = np.random.default_rng(0)
+    a, b = _unit(rng.normal(size=(50, 3))), _unit(rng.normal(size=(50, 3)))
+    b[0] = a[0]  # the identity
+    v = rng.normal(size=(50, 3))
+    assert np.allclose(rotate_between(a, a, b), b)
+    r = rotate_between(v, a, b)
+    assert np.allclose(np.linalg.norm(r, axis=1), np.linalg.norm(v, axis=1))
+    assert np.allclose(np.einsum("ij,ij->i", r, b), np.einsum("ij,ij->i", v, a))
+    assert np.array_equal(rotate_between(v[:1], a[:1], a[:1]), v[:1])
+    assert np.array_equal(rotate_between(np.zeros((3, 3)), a[:3], b[:3]), np.zeros((3, 3)))
+
+
+def test_window_weights_are_triangular_and_renormalised_at_the_ends():
+    assert np.allclose(window_weights(np.arange(-2, 3), 2), np.array([1, 2, 3, 2, 1]) / 9)
+    assert np.allclose(window_weights(np.arange(0, 3), 2), np.array([3, 2, 1]) / 6)
+    assert np.allclose(window_weights(np.array([0]), 0), [1.0])
+    with pytest.raises(ValueError, match="within"):
+        window_weights(np.array([-3, 0]), 2)
+
+
+def _shot(frames=9, n=40, seed=1):
+    rng = np.random.default_rng(seed)
+    src = rng.normal(size=(frames, n, 3))
+    fixed = src.copy()
+    fixed[:, : n // 2] += rng.normal(size=(frames, n // 2, 3))  # the other half never moves
+    normals = np.broadcast_to(np.array([0.0, 0.0, 1.0]), (frames, n, 3)).copy()
+    return src, fixed, normals
+
+
+def test_half_width_zero_writes_the_per_frame_fix():
+    src, fixed, normals = _shot()
+    assert np.array_equal(filter_sequence(src, fixed, normals, 0), fixed)
+
+
+def test_unmoved_rows_stay_bit_for_bit_and_a_steady_correction_is_kept():
+    src, fixed, normals = _shot()
+    out = filter_sequence(src, fixed, normals, 3)
+    assert np.array_equal(out[:, 20:], src[:, 20:])
+    steady = src + np.array([0.1, -0.2, 0.3])
+    assert np.allclose(filter_sequence(src, steady, normals, 3), steady)
+
+
+def test_the_average_is_triangle_weighted_and_calms_a_popping_correction():
+    src, fixed, normals = _shot(frames=12)
+    out = filter_sequence(src, fixed, normals, 2)
+    w = np.array([1, 2, 3, 2, 1]) / 9
+    t = 5
+    expect = src[t] + np.tensordot(w, (fixed - src)[t - 2 : t + 3], axes=1)
+    assert np.allclose(out[t], expect)
+
+    def accel(x):
+        c = x - src
+        return np.sqrt(np.mean((c[2:] - 2 * c[1:-1] + c[:-2]) ** 2))
+
+    assert accel(out) < 0.3 * accel(fixed)
+
+
+def test_corrections_are_turned_with_the_surface():
+    """A correction along the normal of a turning surface stays along its normal."""
+    angles = np.linspace(0.0, 0.6, 5)
+    normals = np.stack([np.array([[np.sin(a), 0.0, np.cos(a)]]) for a in angles])
+    src = np.zeros((5, 1, 3))
+    fixed = src + 0.1 * normals
+    out = filter_sequence(src, fixed, normals, 2)
+    assert np.allclose(out, fixed)
+
+
+def test_chunk_with_its_context_matches_the_whole_shot():
+    src, fixed, normals = _shot(frames=10)
+    whole = filter_sequence(src, fixed, normals, 2)
+    # Frames 4 and 5 kept, 2-3 and 6-7 pushed for context only.
+    win = TemporalWindow([2, 3, 4, 5, 6, 7], [4, 5], 2)
+    got = {}
+    for t in range(2, 8):
+        for i, pts, source in win.push(t, src[t], fixed[t], normals[t]):
+            assert np.array_equal(source, src[i])
+            got[i] = pts
+    assert sorted(got) == [4, 5]
+    assert all(np.array_equal(got[i], whole[i]) for i in got)
+
+
+def test_frames_come_out_once_in_order_and_hold_a_bounded_window():
+    src, fixed, normals = _shot(frames=30)
+    win = TemporalWindow(range(30), range(30), 3)
+    order = []
+    for t in range(30):
+        order += [i for i, _, _ in win.push(t, src[t], fixed[t], normals[t])]
+        assert len(win._held) <= 2 * 3 + 1
+    assert order == list(range(30))
+
+
+def test_out_of_order_pushes_and_bad_settings_are_refused():
+    src, fixed, normals = _shot(frames=3)
+    win = TemporalWindow([0, 1, 2], [0, 1, 2], 1)
+    with pytest.raises(ValueError, match="out of order"):
+        list(win.push(1, src[1], fixed[1], normals[1]))
+    with pytest.raises(ValueError, match="ascending"):
+        TemporalWindow([0, 2, 1], [0], 1)
+    with pytest.raises(ValueError, match="whole number"):
+        TemporalWindow([0, 1], [0], -1)

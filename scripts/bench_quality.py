@@ -25,6 +25,9 @@ surface; the jitter can), and ``n-jitter``, the jitter ratio of the normal compo
 every selected noisy case again with frame 0's noise carried by the surface to every frame
 (``cases.baked_noise``), as a scan's noise is, instead of drawn anew each frame: the input's
 changes over time are then the dent's alone, and the jitter ratio is measured against them.
+``--temporal-window K`` adds a ``dentfair window K`` row: the ``dentfair`` frames averaged
+over K samples on each side (``core.temporal.filter_sequence``, as ``--temporal-window`` of
+``dentfair fix`` does); its ``ms/frame`` includes the averaging.
 ``ms/frame`` is the wall time of the per-frame call (set-up, done once per mesh, excluded);
 ``--stages`` rows time the whole CLI run, Python start-up and USD I/O included.
 
@@ -35,6 +38,7 @@ Usage::
     python scripts/bench_quality.py --markdown --json bench.json  # + the README's two tables
     python scripts/bench_quality.py --stages              # also sample_stages/NAME.usda
     python scripts/bench_quality.py --cases '*_noisy' --baked-noise  # noise drawn once
+    python scripts/bench_quality.py --cases '*_noisy' --baked-noise --temporal-window 5
     python scripts/bench_quality.py --no-cases --stages   # only the stages
 
 Exit status 1 if a package method moves an envelope-0 vertex (outside change != 0) or fails.
@@ -65,6 +69,7 @@ from dentfair_usd.core.fairing import envelope_weight  # noqa: E402
 from dentfair_usd.core.normals import vertex_normals  # noqa: E402
 from dentfair_usd.core.options import DentFairOptions  # noqa: E402
 from dentfair_usd.core.pipeline import DentFairer, remove_dents  # noqa: E402
+from dentfair_usd.core.temporal import filter_sequence  # noqa: E402
 from dentfair_usd.core.topology import MeshTopology  # noqa: E402
 
 CORE_METHODS = ("dentfair", "laplacian", "taubin")
@@ -168,8 +173,14 @@ def quality(
     }
 
 
-def bench_case(case: case_lib.DentCase, methods: list[str]) -> dict:
-    """Rows for the dented input and every method on one case."""
+def window_method(half_width: int) -> str:
+    """Row label of ``dentfair`` with its temporal window."""
+    return f"dentfair window {half_width}"
+
+
+def bench_case(case: case_lib.DentCase, methods: list[str], window: int = 0) -> dict:
+    """Rows for the dented input and every method on one case; with ``window`` > 0 also
+    ``dentfair`` with that temporal window."""
     T, D, e, topo = case.truth, case.dented, case.envelope, case.topology
     ref = quality(D, T, D, e, topo)
     ref.update(method="input (D)", ms_per_frame=None)
@@ -194,6 +205,13 @@ def bench_case(case: case_lib.DentCase, methods: list[str]) -> dict:
         except Exception as exc:  # a failing method is a row, not the end of the benchmark
             row["error"] = f"{type(exc).__name__}: {exc}"
         rows.append(row)
+        if method == "dentfair" and window > 0 and "error" not in row:
+            t0 = time.perf_counter()
+            normals = np.stack([vertex_normals(d, topo) for d in D])
+            Q = filter_sequence(D, P, normals, window)
+            extra = {"method": window_method(window), **quality(Q, T, D, e, topo)}
+            extra["ms_per_frame"] = row["ms_per_frame"] + 1e3 * (time.perf_counter() - t0) / len(D)
+            rows.append(extra)
     return {
         "case": case.name, "n_vertices": case.n_vertices, "n_faces": case.topology.n_faces,
         "n_frames": case.n_frames, "mode": case.mode, "triangles": case.triangles,
@@ -407,8 +425,8 @@ def summary_table(results: list[dict], stages: list[dict]) -> str:
         ours = by.get("dentfair")
         if ours is None or "error" in ours:
             continue
-        others = [r for r in rows if r["method"] not in ("input (D)", IDEAL, "dentfair")
-                  and "error" not in r]
+        others = [r for r in rows if r["method"] not in ("input (D)", IDEAL)
+                  and not r["method"].startswith("dentfair") and "error" not in r]
         best = min(others, key=lambda r: r["normal_residual_ratio"], default=None)
         res = _fmt(ours["normal_residual_ratio"], "{:.3f}")
         if best is None or ours["normal_residual_ratio"] < best["normal_residual_ratio"]:
@@ -451,6 +469,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--baked-noise", action="store_true",
                     help="also each selected noisy case with its noise baked into the surface "
                          "(drawn once, carried by the mesh) instead of drawn every frame")
+    ap.add_argument("--temporal-window", type=int, default=0, metavar="K",
+                    help="also dentfair with this temporal window (K samples on each side)")
     ap.add_argument("--per-frame", action="store_true",
                     help="also print every method's normal residual ratio frame by frame")
     ap.add_argument("--export", type=Path, metavar="DIR",
@@ -470,7 +490,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.baked_noise:
             selected += [case_lib.baked_noise(c) for c in selected if c.noisy]
         for case in selected:
-            res = bench_case(case, args.methods)
+            res = bench_case(case, args.methods, args.temporal_window)
             results.append(res)
             title = (f"\n== {res['case']}: {res['n_vertices']} points, {res['n_faces']} faces, "
                      f"{res['n_frames']} frames, mode {res['mode']}, "
@@ -506,7 +526,7 @@ def main(argv: list[str] | None = None) -> int:
 
     bad = [(r.get("case") or r.get("stage"), row["method"])
            for r in results + stages for row in r["rows"]
-           if row["method"] in CORE_METHODS
+           if (row["method"] in CORE_METHODS or row["method"].startswith("dentfair"))
            and ("error" in row or (row.get("outside_change") or 0.0) != 0.0)]
     if bad:
         print(f"\nFAILED (error or envelope-0 vertex moved): {bad}", file=sys.stderr)

@@ -126,9 +126,12 @@ class TemporalWindow:
         if self._next >= len(self.times) or time != self.times[self._next]:
             expected = self.times[self._next] if self._next < len(self.times) else "none"
             raise ValueError(f"frame {time} pushed out of order (expected {expected})")
-        src = np.asarray(source, dtype=np.float64)
+        # The input as given (the runner's is float32), the correction in float64 (K = 0 is
+        # the per-frame fix exactly), the normals in float32: 48 bytes a vertex a frame for a
+        # float32 input, for 2 K + 1 frames.
+        src = np.asarray(source)
         corr = np.asarray(fixed, dtype=np.float64) - src
-        self._held.append((self._next, src, corr, np.asarray(normals, dtype=np.float64)))
+        self._held.append((self._next, src, corr, np.asarray(normals, dtype=np.float32)))
         self._next += 1
         yield from self._ready(self._next - 1)
 
@@ -146,7 +149,7 @@ class TemporalWindow:
     def _filtered(self, centre: int) -> tuple[np.ndarray, np.ndarray]:
         window = [h for h in self._held if abs(h[0] - centre) <= self.k]
         here = next(h for h in window if h[0] == centre)
-        src, n0 = here[1], here[3]
+        src, n0 = np.asarray(here[1], dtype=np.float64), here[3]
         w = window_weights(np.array([h[0] - centre for h in window]), self.k)
         total = np.zeros_like(src)
         for wj, (j, _, corr, nj) in zip(w, window, strict=True):

@@ -90,22 +90,24 @@ class FrameOutput:
         RMS displacement over vertices with envelope > 0.
     moved : int
         Vertices that moved.
-    source, normals : (N, 3) float32, optional
-        The input points and their unit vertex normals, sent for a mesh with a temporal
-        window (the writer averages the corrections); ``None`` otherwise.
+    fill, normals, source : (N, 3) float32, optional
+        For a mesh with a temporal window: the fix's fill part (``None`` for none), the
+        input's unit vertex normals and the input itself; the writer averages the fills.
+        A context sample of the window has no ``points`` and no ``source``.
     inside : (N,) bool, optional
         Envelope > 0, with ``source``.
     """
 
     path: str
     time: float | None
-    points: np.ndarray
+    points: np.ndarray | None
     n_seeds: int
     max_correction: float
     rms_correction: float
     moved: int
-    source: np.ndarray | None = None
+    fill: np.ndarray | None = None
     normals: np.ndarray | None = None
+    source: np.ndarray | None = None
     inside: np.ndarray | None = None
 
 
@@ -171,8 +173,13 @@ def _reader(input_path: str):
     return r
 
 
-def process_frame(input_path: str, t: float | None, plans: Sequence[Any]) -> list[FrameOutput]:
+def process_frame(input_path: str, t: float | None, plans: Sequence[Any],
+                  context: Sequence[str] = ()) -> list[FrameOutput]:
     """Fix every mesh of ``plans`` at time ``t``; runs in a worker (or in process).
+
+    For the meshes named in ``context``, ``t`` is only a sample of their temporal window:
+    their output carries the fill and normals, no points, and where the frame would not be
+    denoised (no fill to average) the fix is not computed at all.
 
     The stage and each mesh's ``DentFairer`` are cached per process and reused across frames.
     """
@@ -189,20 +196,37 @@ def process_frame(input_path: str, t: float | None, plans: Sequence[Any]) -> lis
                                 left_handed=plan.left_handed)
             _STATE["fairers"][key] = fairer
         pts, env = reader.read(plan, t)
+        if plan.path in context:
+            fill = normals = None
+            if fairer.denoises(pts, env):
+                fill = fairer.fix(pts, env).fill
+                normals = None if fill is None else _normals(fairer, pts)
+            out.append(FrameOutput(plan.path, t, None, 0, 0.0, 0.0, 0,
+                                   fill=_f32(fill), normals=normals))
+            continue
         res = fairer.fix(pts, env)
         fixed = res.points.astype(np.float32)
         inside = env > 0
         window = {}
         if plan.options.temporal_window > 0:
-            from .core.normals import vertex_normals
-
-            normals = vertex_normals(pts, fairer.topology, left_handed=plan.left_handed)
-            window = dict(source=pts.astype(np.float32), normals=normals.astype(np.float32),
-                          inside=inside)
+            window = dict(fill=_f32(res.fill), normals=_normals(fairer, pts),
+                          source=pts.astype(np.float32), inside=inside)
         rms, moved = _movement(fixed, pts, inside)
         out.append(FrameOutput(plan.path, t, fixed, int(res.n_seeds), float(res.max_correction),
                                rms, moved, **window))
     return out
+
+
+def _f32(a: np.ndarray | None) -> np.ndarray | None:
+    return None if a is None else a.astype(np.float32)
+
+
+def _normals(fairer: Any, points: np.ndarray) -> np.ndarray:
+    """(N, 3) float32 unit vertex normals of the input, for the temporal window."""
+    from .core.normals import vertex_normals
+
+    return vertex_normals(points, fairer.topology, left_handed=fairer.left_handed).astype(
+        np.float32)
 
 
 def _movement(fixed: np.ndarray, source: np.ndarray, inside: np.ndarray) -> tuple[float, int]:
@@ -215,7 +239,7 @@ def _movement(fixed: np.ndarray, source: np.ndarray, inside: np.ndarray) -> tupl
 
 # --- executors --------------------------------------------------------------------------------
 
-Task = tuple[str, "float | None", tuple]
+Task = tuple[str, "float | None", tuple, tuple]
 
 
 @contextmanager
@@ -460,7 +484,11 @@ def _fix(req: FixRequest, pool: _LocalPool | None, progress: ProgressFn | None,
         for t in (*plan.times, *plan.context):
             by_time.setdefault(t, []).append(plan)
     times = sorted(by_time, key=lambda t: (t is not None, t or 0.0))
-    tasks: list[Task] = [(input_path, t, tuple(by_time[t])) for t in times]
+    tasks: list[Task] = [
+        (input_path, t, tuple(by_time[t]),
+         tuple(p.path for p in by_time[t] if t in p.context))
+        for t in times
+    ]
     stats: dict[str, list[dict[str, Any]]] = {p.path: [] for p in plans}
     settings = _settings_record(plans)
     written = sorted({t for p in plans for t in p.times}, key=lambda t: (t is not None, t or 0.0))
@@ -499,17 +527,17 @@ class _MeshWindow:
 
         self.window = TemporalWindow(sorted((*plan.times, *plan.context)), plan.times,
                                      plan.options.temporal_window)
-        self.pending: dict[float | None, tuple[int, np.ndarray]] = {}  # seeds, envelope > 0
+        self.pending: dict[float | None, tuple] = {}  # kept time: seeds, source, envelope > 0
 
     def outputs(self, o: FrameOutput) -> Iterator[FrameOutput]:
         """Push one frame; yield the kept frames it completes, filtered, in time order."""
-        if o.time in self.window.keep:
-            self.pending[o.time] = (o.n_seeds, o.inside)
-        for t, pts, src in self.window.push(o.time, o.source, o.points, o.normals):
-            n_seeds, inside = self.pending.pop(t)
+        if o.points is not None:
+            self.pending[o.time] = (o.n_seeds, o.source, o.inside)
+        for t, pts in self.window.push(o.time, o.points, o.fill, o.normals):
+            n_seeds, src, inside = self.pending.pop(t)
             fixed = pts.astype(np.float32)
             rms, moved = _movement(fixed, src, inside)
-            top = float(np.linalg.norm(fixed - src, axis=1).max(initial=0.0))
+            top = float(np.linalg.norm(fixed - src.astype(np.float64), axis=1).max(initial=0.0))
             yield FrameOutput(o.path, t, fixed, n_seeds, top, rms, moved)
 
 

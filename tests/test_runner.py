@@ -242,50 +242,81 @@ def test_local_workers_never_exceed_the_frames_asked_for():
     assert local_workers(req(workers=4, scheduler="tcp://h:8786")) == 1
 
 
-def test_temporal_window_chunks_write_what_one_run_writes(tmp_path):
+@pytest.fixture(scope="module")
+def noisy_stage(tmp_path_factory):
+    """A noisy neck (noise baked into the surface, 9 frames): every frame is denoised."""
+    from stages import write_case_stage
+
+    from dentfair_usd.core import cases
+
+    case = cases.baked_noise(cases.make_case("neck_tri_noisy"))
+    return write_case_stage(tmp_path_factory.mktemp("noisy") / "neck.usdc", case, frames=9)
+
+
+def test_temporal_window_chunks_write_what_one_run_writes(noisy_stage, tmp_path):
     """A chunk computes the window's samples past its ends and writes only its own frames,
     the same bytes as one run over the shot, on 1 worker and on 2."""
-    src = write_mesh_stage(tmp_path / "shot.usda", frames=7)
-    window = {"temporal_window": 2, "method": "taubin"}  # it moves every painted vertex
-    whole = run_fix(FixRequest(input=str(src), output=str(tmp_path / "all.usdc"),
+    window = {"temporal_window": 2}
+    whole = run_fix(FixRequest(input=str(noisy_stage), output=str(tmp_path / "all.usdc"),
                                overrides=window))
-    assert whole.frames == 7 and [r["frame"] for r in whole.stats[PRIM]] == list(range(1001, 1008))
+    assert whole.frames == 9 and [r["frame"] for r in whole.stats[PRIM]] == list(range(1001, 1010))
     full = _samples(tmp_path / "all.usdc")
-    chunk_frames = [1003.0, 1004.0]
+    chunk_frames = [1004.0, 1005.0]
     for n in (1, 2):
         out = tmp_path / f"chunk{n}.usdc"
         seen: list[tuple[int, int]] = []
-        summary = run_fix(FixRequest(input=str(src), output=str(out), frames=chunk_frames,
+        summary = run_fix(FixRequest(input=str(noisy_stage), output=str(out), frames=chunk_frames,
                                      workers=n, overrides=window),
                           progress=lambda done, total, seen=seen: seen.append((done, total)))
         assert summary.frames == 2
-        assert seen[-1] == (6, 6)  # 1001-1006 computed: two samples on each side
+        assert seen[-1] == (6, 6)  # 1002-1007 computed: two samples on each side
         assert [r["frame"] for r in summary.stats[PRIM]] == chunk_frames
         chunk = _samples(out)
         assert sorted(chunk) == chunk_frames
         assert all(chunk[t] == full[t] for t in chunk_frames)
-    alone = run_fix(FixRequest(input=str(src), output=str(tmp_path / "alone.usdc"),
-                               overrides={"method": "taubin"}))
-    assert alone.stats[PRIM][0]["max_correction"] > 0
-    assert _samples(tmp_path / "alone.usdc")[1004.0] != full[1004.0]
 
 
-def test_temporal_window_changes_the_points_and_reports_the_written_correction(tmp_path):
+def test_temporal_window_averages_the_noisy_fill_and_reports_the_written_correction(
+        noisy_stage, tmp_path):
     from pxr import Sdf
 
-    src = write_mesh_stage(tmp_path / "shot.usda", frames=5)
-    run_fix(FixRequest(input=str(src), output=str(tmp_path / "plain.usdc"),
-                       overrides={"method": "taubin"}))
-    windowed = run_fix(FixRequest(input=str(src), output=str(tmp_path / "win.usdc"),
-                                  overrides={"temporal_window": 1, "method": "taubin"}))
+    plain = run_fix(FixRequest(input=str(noisy_stage), output=str(tmp_path / "plain.usdc"),
+                               overrides={"temporal_window": 0}))
+    windowed = run_fix(FixRequest(input=str(noisy_stage), output=str(tmp_path / "win.usdc"),
+                                  overrides={"temporal_window": 3}))
     a, b = _samples(tmp_path / "plain.usdc"), _samples(tmp_path / "win.usdc")
-    assert a.keys() == b.keys() and any(a[t] != b[t] for t in a)
+    assert a.keys() == b.keys() and all(a[t] != b[t] for t in a)
+    assert [r["n_seeds"] for r in windowed.stats[PRIM]] == [r["n_seeds"] for r in plain.stats[PRIM]]
     layer = Sdf.Layer.FindOrOpen(str(tmp_path / "win.usdc"))
+    source = Sdf.Layer.FindOrOpen(str(noisy_stage))
     ap = Sdf.Path(PRIM + ".points")
-    source = Sdf.Layer.FindOrOpen(str(src))
     for row in windowed.stats[PRIM]:
         t = row["frame"]
         got = np.asarray(layer.QueryTimeSample(ap, t), dtype=np.float64)
         inp = np.asarray(source.QueryTimeSample(ap, t), dtype=np.float64)
         assert row["max_correction"] == pytest.approx(np.linalg.norm(got - inp, axis=1).max())
-    assert all(row["max_correction"] > 0 for row in windowed.stats[PRIM])
+
+
+def test_temporal_window_leaves_a_clean_mesh_as_each_frame_fixes_it(tmp_path):
+    """No fill is averaged where nothing is denoised: the same bytes, and a chunk's context
+    samples are tested for noise but not fixed."""
+    src = write_mesh_stage(tmp_path / "shot.usda", frames=6)
+    plain = run_fix(FixRequest(input=str(src), output=str(tmp_path / "a.usdc"),
+                               overrides={"temporal_window": 0, "method": "dentfair"}))
+    win = run_fix(FixRequest(input=str(src), output=str(tmp_path / "b.usdc"),
+                             frames=[1003.0], overrides={"temporal_window": 2}))
+    assert _samples(tmp_path / "b.usdc")[1003.0] == _samples(tmp_path / "a.usdc")[1003.0]
+    assert win.stats[PRIM][0]["max_correction"] == plain.stats[PRIM][2]["max_correction"]
+
+
+def test_context_frames_are_fixed_only_where_they_are_denoised(noisy_stage, tmp_path):
+    src = write_mesh_stage(tmp_path / "shot.usda", frames=3)
+    from dentfair_usd.usd.reading import open_stage, plan_meshes
+
+    (clean,) = plan_meshes(open_stage(src), overrides={"temporal_window": 1})
+    (out,) = process_frame(str(src), 1002.0, (clean,), (clean.path,))
+    assert out.points is None and out.fill is None and out.normals is None
+    (noisy,) = plan_meshes(open_stage(noisy_stage), overrides={"temporal_window": 1})
+    (out,) = process_frame(str(noisy_stage), 1002.0, (noisy,), (noisy.path,))
+    assert out.points is None and out.fill.shape == out.normals.shape == (noisy.n_points, 3)
+    assert np.abs(out.fill).max() > 0

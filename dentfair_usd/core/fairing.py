@@ -64,6 +64,7 @@ __all__ = [
     "cotan_mean_curvature",
     "half_max_radius",
     "dentfair_frame",
+    "denoises_region",
 ]
 
 
@@ -1284,6 +1285,27 @@ VARYING_CURVATURE = 0.01
 HIGHER_ORDER_MARGIN = 0.02
 
 
+def _denoises(points: np.ndarray, sub: MeshTopology, normals: np.ndarray, n_region: int,
+              options: DentFairOptions) -> bool:
+    """Whether the frame works on a denoised copy of the region's ``points``."""
+    return options.denoise == "auto" and is_noisy(points, sub, normals, n_region)
+
+
+def denoises_region(
+    points: np.ndarray, envelope: np.ndarray, topo: MeshTopology, options: DentFairOptions,
+    regions: RegionCache, *, left_handed: bool = False,
+) -> bool:
+    """Whether :func:`dentfair_frame` would denoise this frame's painted region (its first
+    decision, made the same way; the rest of the frame is not computed).
+
+    Parameters are those of :func:`dentfair_frame`.
+    """
+    region = regions.get(envelope > 0)
+    p = np.asarray(points, dtype=np.float64)[region.vertices]
+    normals = vertex_normals(p, region.topology, left_handed=left_handed)
+    return _denoises(p, region.topology, normals, region.n_region, options)
+
+
 def dentfair_frame(
     points: np.ndarray,
     envelope: np.ndarray,
@@ -1292,7 +1314,7 @@ def dentfair_frame(
     regions: RegionCache,
     *,
     left_handed: bool = False,
-) -> tuple[np.ndarray, int]:
+) -> tuple[np.ndarray, int, np.ndarray | None]:
     """Remove dents from one frame with the seed's method (paper steps 1-7).
 
     Parameters
@@ -1309,6 +1331,10 @@ def dentfair_frame(
     fixed : (N, 3) float64
         A new array; rows outside the region are copies of ``points``.
     n_seeds : int
+    fill : (N, 3) float64 or None
+        On a denoised region, the part of ``fixed - points`` that fills the dent (the fill's
+        normal move from the denoised copy, envelope-weighted), which the temporal window
+        averages over frames (:mod:`~dentfair_usd.core.temporal`); None elsewhere.
     """
     out = np.array(points, dtype=np.float64)
     region = regions.get(envelope > 0)
@@ -1319,7 +1345,7 @@ def dentfair_frame(
     p = p_in
     normals = vertex_normals(p, sub, left_handed=left_handed)
     slide = np.zeros_like(p_in)  # the tangential part of the denoising, added to the result
-    if options.denoise == "auto" and is_noisy(p, sub, normals, nr):
+    if _denoises(p, sub, normals, nr, options):
         # Scanner-like noise hides the valley and makes every curvature estimate random: work
         # on a denoised copy of the painted region (the envelope still scales the result).
         p = denoise(p_in, sub, nr)
@@ -1348,7 +1374,7 @@ def dentfair_frame(
         if denoised:
             w = envelope_weight(e, options.envelope_sweeps)[:, None]
             out[region.vertices[:nr]] = (p_in + w * (normal_part(p - p_in, p, sub) + slide))[:nr]
-        return out, 0
+        return out, 0, None
 
     # Step 3: precise curvature at the seeds; the direction across the valley. With curvature
     # guidance the whole domain needs it anyway: fit once and read the seeds off it (each
@@ -1387,6 +1413,7 @@ def dentfair_frame(
     free, hold = zone_hold(membership)
 
     # Step 6: anisotropic relaxation.
+    fill_part = None
     if options.iterations > 0:
         rows, cols = sub.umbrella_rows, sub.umbrella_indices
         f = anisotropic_weights(p, normals, directions, coherence, rows, cols,
@@ -1410,8 +1437,12 @@ def dentfair_frame(
                                 surface)
         weight = envelope_weight(e, options.envelope_sweeps)
         fixed = p_in + weight[:, None] * (normal_part(solved - p_in, solved, sub) + slide)
+        if denoised:
+            fill_part = np.zeros_like(out)
+            fill_part[region.vertices[:nr]] = (weight[:, None]
+                                               * normal_part(solved - p, solved, sub))[:nr]
 
     # Step 7: blend the pulled area into the rest.
     fixed = blend(fixed, sub, np.where(free, e, 0.0), options.blend_iterations, nr)
     out[region.vertices[:nr]] = fixed[:nr]
-    return out, int(seeds.size)
+    return out, int(seeds.size), fill_part

@@ -80,11 +80,12 @@ class DentFairOptions:
     baseline_iterations : int >= 1
         Sweeps of the ``laplacian`` and ``taubin`` baselines.
     temporal_window : int >= 0
-        0 (default): every frame is fixed on its own. K > 0: the correction written at a
-        frame is the triangle-weighted average of the per-frame corrections of the K authored
-        samples on each side and its own (``core.temporal``), against shimmer where noise is
-        baked into the surface; a chunk computes the K samples past its ends. It blurs a dent
-        that moves fast, and where noise is drawn anew every frame it adds the neighbours'.
+        Where the painted region is denoised, the dent's fill written at a frame is the
+        triangle-weighted average of the fills of this many authored samples on each side
+        and its own (``core.temporal``): the per-frame choices of seeds and zone shift on the
+        residual noise, and a fill that follows them shimmers. A clean region's fix is each
+        frame's own. A farm chunk also computes the samples past its ends (on a clean mesh
+        only their noise test). 0: every frame on its own.
     """
 
     mode: str = "dent"
@@ -103,7 +104,7 @@ class DentFairOptions:
     iterations: int = 0
     blend_iterations: int = 0
     baseline_iterations: int = 20
-    temporal_window: int = 0
+    temporal_window: int = 5
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:

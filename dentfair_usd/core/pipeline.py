@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .fairing import RegionCache, dentfair_frame
+from .fairing import RegionCache, denoises_region, dentfair_frame
 from .options import DentFairOptions
 from .smoothing import laplacian_smooth, taubin_smooth
 from .topology import MeshTopology
@@ -31,11 +31,16 @@ class FrameResult:
         Valley (or ridge) vertices selected on this frame (0 for the baselines).
     max_correction : float
         Largest displacement, in the points' units.
+    fill : (N, 3) float64 or None
+        Where the painted region was denoised: the part of ``points - input`` that fills the
+        dent, which ``temporal_window`` averages over frames
+        (:class:`~dentfair_usd.core.temporal.TemporalWindow`); None otherwise.
     """
 
     points: np.ndarray
     n_seeds: int
     max_correction: float
+    fill: np.ndarray | None = None
 
 
 def validate_points(points: object, n_vertices: int | None = None) -> np.ndarray:
@@ -120,22 +125,34 @@ class DentFairer:
             return FrameResult(out, 0, 0.0)
         if opt.method != "dentfair":
             e = e * strength  # the baselines: strength scales every step (eq. 2)
-        n_seeds = 0
+        n_seeds, fill = 0, None
         if opt.method == "laplacian":
             fixed = laplacian_smooth(out, self.topology, e, opt.baseline_iterations)
         elif opt.method == "taubin":
             fixed = taubin_smooth(out, self.topology, e, opt.baseline_iterations)
         else:
-            fixed, n_seeds = dentfair_frame(
+            fixed, n_seeds, fill = dentfair_frame(
                 out, e, self.topology, opt, self._regions, left_handed=self.left_handed
             )
             if strength != 1.0:  # the fraction of the converged correction applied
                 fixed = out + strength * (fixed - out)
+                fill = None if fill is None else strength * fill
         # Envelope-0 rows are copied back so they are bit-for-bit the input (float64 of it).
         frozen = e <= 0
         fixed[frozen] = out[frozen]
         delta = np.linalg.norm(fixed - out, axis=1)
-        return FrameResult(fixed, n_seeds, float(delta.max()) if delta.size else 0.0)
+        return FrameResult(fixed, n_seeds, float(delta.max()) if delta.size else 0.0, fill)
+
+    def denoises(self, points: np.ndarray, envelope: np.ndarray) -> bool:
+        """Whether :meth:`fix` works this frame's painted region on a denoised copy (so its
+        result has a ``fill`` part), at a fraction of the cost of the fix."""
+        n = self.topology.n_vertices
+        e = validate_envelope(envelope, n)
+        if (self.options.method != "dentfair" or self.options.iterations > 0
+                or not np.any(e > 0) or float(self.options.strength) == 0.0):
+            return False
+        return denoises_region(validate_points(points, n).astype(np.float64), e, self.topology,
+                               self.options, self._regions, left_handed=self.left_handed)
 
 
 def remove_dents(

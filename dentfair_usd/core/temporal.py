@@ -1,14 +1,17 @@
-"""Temporal window: each frame's correction averaged with its neighbours' (opt-in).
+"""Temporal window: the dent's fill on a noisy surface averaged over neighbouring frames.
 
-The per-frame fix makes discrete choices (the seeds, the dent's half-width, the zone), and on
-a surface with noise baked into it they change from frame to frame while the input barely
-does: the fix shimmers (temporal jitter ratio 4-140 on the quality benchmark's noisy cases
-with their noise baked in). With ``temporal_window = K`` the correction written at a frame is
-the average of the per-frame corrections of the ``K`` authored samples on each side and its
-own, with triangular weights ``K + 1 - |j|``, each carried to this frame's surface by the
-rotation between the input's vertex normals. A frame depends only on those ``2 K + 1``
-samples, so a farm chunk computes the ``K`` samples past each end and writes the same
-points as one run over the whole shot.
+The per-frame fix makes discrete choices (the seeds, the dent's half-width, the zone). On a
+surface with noise baked into it they change from frame to frame while the input barely
+does, and the fill shimmers (temporal jitter ratio 4-140 on the quality benchmark's noisy
+cases with their noise baked in). With ``temporal_window = K`` the fill written at a frame is
+the average of the fills of the ``K`` authored samples on each side and its own, with
+triangular weights ``K + 1 - |j|``, each carried to this frame's surface by the rotation
+between the input's vertex normals. Only the fill of a denoised region is averaged
+(:attr:`~dentfair_usd.core.pipeline.FrameResult.fill`): the denoising stays each frame's own
+(averaging it would add the neighbours' noise where noise is drawn anew every frame), and a
+clean region's fix is written as it is. A frame depends only on those ``2 K + 1`` samples, so
+a farm chunk also computes the ``K`` samples past each end and writes the same points as one
+run over the whole shot.
 
 Everything here is plain arrays: ``(N, 3)`` float points and normals of one mesh, one frame at
 a time.
@@ -72,16 +75,18 @@ def window_weights(offsets: np.ndarray, half_width: int) -> np.ndarray:
 class TemporalWindow:
     """Streaming temporal window over one mesh's frames.
 
-    Frames are pushed in time order with their input, their per-frame fix and the input's
-    vertex normals; a kept frame's filtered points come out as soon as the ``half_width``
-    samples after it have been pushed (or the sequence has ended). At most
-    ``2 half_width + 1`` frames are held, whatever the length of the shot.
+    Each frame is pushed in time order with its per-frame fix, the part of that fix the
+    window averages (the dent's fill, :attr:`~dentfair_usd.core.pipeline.FrameResult.fill`)
+    and the input's vertex normals. A kept frame comes out as soon as the ``half_width``
+    samples after it have been pushed (or the last one has): its fix with its own part
+    replaced by the weighted average of the window's parts. At most ``2 half_width + 1``
+    frames are held, whatever the length of the shot.
 
     Parameters
     ----------
     times : sequence of float
-        Every time the window will be pushed, ascending: the kept ones and the context
-        samples around them (consecutive authored samples of the mesh).
+        Every time that will be pushed, ascending: the kept ones and the context samples
+        around them (consecutive authored samples of the mesh).
     keep : collection of float
         The times whose filtered points are wanted.
     half_width : int >= 0
@@ -96,86 +101,97 @@ class TemporalWindow:
             raise ValueError("times must be strictly ascending")
         self.keep = set(keep)
         self.k = int(half_width)
-        self._held: deque = deque()  # (index, source, correction, normals)
+        self._held: deque = deque()  # (index, points, part, normals)
         self._next = 0  # index of the next time to be pushed
         self._emit = 0  # index of the next time to be filtered
 
-    def push(self, time: float, source: np.ndarray, fixed: np.ndarray,
-             normals: np.ndarray) -> Iterator[tuple[float, np.ndarray, np.ndarray]]:
-        """Add one frame; yield ``(time, points, source)`` for each kept frame now complete.
+    def push(self, time: float, points: np.ndarray | None, part: np.ndarray | None,
+             normals: np.ndarray | None) -> Iterator[tuple[float, np.ndarray]]:
+        """Add one frame; yield ``(time, points)`` for each kept frame now complete.
 
         Parameters
         ----------
         time : float
             Must be the next of ``times``.
-        source, fixed : (N, 3) float
-            The input points and the per-frame fix.
+        points : (N, 3) float, or None for a time that is not kept
+            The per-frame fix.
+        part : (N, 3) float, or None for none
+            The part of the fix to average.
         normals : (N, 3) float
-            Unit vertex normals of ``source``.
+            Unit vertex normals of the input; needed with ``part`` and at kept times.
 
         Yields
         ------
         time : float
         points : (N, 3) float64
-            ``source + sum_j w_j R_j (fixed_j - source_j)`` at that time, ``R_j`` the rotation
-            from sample ``j``'s normals to this one's. Rows every sample left unchanged come
-            back bit-for-bit as ``source``.
-        source : (N, 3) float64
-            That frame's input.
+            ``points - part + sum_j w_j R_j part_j`` at that time, with the triangular weights
+            ``w_j`` of :func:`window_weights` and ``R_j`` the rotation from sample ``j``'s
+            normals to this one's. Where no part of the window moves a row, it is the
+            per-frame fix bit for bit.
         """
         if self._next >= len(self.times) or time != self.times[self._next]:
             expected = self.times[self._next] if self._next < len(self.times) else "none"
             raise ValueError(f"frame {time} pushed out of order (expected {expected})")
-        # The input as given (the runner's is float32), the correction in float64 (K = 0 is
-        # the per-frame fix exactly), the normals in float32: 48 bytes a vertex a frame for a
-        # float32 input, for 2 K + 1 frames.
-        src = np.asarray(source)
-        corr = np.asarray(fixed, dtype=np.float64) - src
-        self._held.append((self._next, src, corr, np.asarray(normals, dtype=np.float32)))
+        # The fix as given (the runner's is float32), the part and normals in float32: at most
+        # 36 bytes a vertex a frame for a float32 fix, for 2 K + 1 frames.
+        self._held.append((self._next, None if points is None else np.asarray(points),
+                           _f32(part), _f32(normals)))
         self._next += 1
         yield from self._ready(self._next - 1)
 
-    def _ready(self, last: int) -> Iterator[tuple[float, np.ndarray, np.ndarray]]:
+    def _ready(self, last: int) -> Iterator[tuple[float, np.ndarray]]:
         end = last == len(self.times) - 1
         while self._emit < len(self.times) and (self._emit + self.k <= last or end):
             centre = self._emit
             self._emit += 1
             while self._held and self._held[0][0] < centre - self.k:
                 self._held.popleft()
-            if self.times[centre] not in self.keep:
-                continue
-            yield (self.times[centre], *self._filtered(centre))
+            if self.times[centre] in self.keep:
+                yield self.times[centre], self._filtered(centre)
 
-    def _filtered(self, centre: int) -> tuple[np.ndarray, np.ndarray]:
+    def _filtered(self, centre: int) -> np.ndarray:
         window = [h for h in self._held if abs(h[0] - centre) <= self.k]
-        here = next(h for h in window if h[0] == centre)
-        src, n0 = np.asarray(here[1], dtype=np.float64), here[3]
+        _, points, own, n0 = next(h for h in window if h[0] == centre)
+        if points is None:
+            raise ValueError(f"kept frame {self.times[centre]} was pushed without its points")
+        out = np.array(points, dtype=np.float64)
+        if all(h[2] is None for h in window):
+            return out
         w = window_weights(np.array([h[0] - centre for h in window]), self.k)
-        total = np.zeros_like(src)
-        for wj, (j, _, corr, nj) in zip(w, window, strict=True):
-            total += wj * (corr if j == centre else rotate_between(corr, nj, n0))
-        # A row no sample moved gets exactly 0 added: it stays bit-for-bit as it is.
-        return src + total, src
+        # The change: the average less this frame's own part; exactly 0 where no part moves
+        # a row, and for K = 0.
+        delta = np.zeros_like(out)
+        for wj, (j, _, part, nj) in zip(w, window, strict=True):
+            if part is not None:
+                delta += wj * (part if j == centre else rotate_between(part, nj, n0))
+        if own is not None:
+            delta -= own
+        return out + delta
 
 
-def filter_sequence(sources: np.ndarray, fixed: np.ndarray, normals: np.ndarray,
+def _f32(a: np.ndarray | None) -> np.ndarray | None:
+    return None if a is None else np.asarray(a, dtype=np.float32)
+
+
+def filter_sequence(points: np.ndarray, parts: np.ndarray, normals: np.ndarray,
                     half_width: int) -> np.ndarray:
     """:class:`TemporalWindow` over a whole shot held in memory (benchmarks, scripts).
 
     Parameters
     ----------
-    sources, fixed, normals : (F, N, 3) float
-        Per frame: input points, per-frame fix, unit vertex normals of the input.
+    points, parts, normals : (F, N, 3) float
+        Per frame: the per-frame fix, its part to average (zeros for none), the unit vertex
+        normals of the input.
     half_width : int >= 0
 
     Returns
     -------
     (F, N, 3) float64
     """
-    n = len(sources)
+    n = len(points)
     win = TemporalWindow(range(n), range(n), half_width)
-    out = np.empty(np.shape(sources), dtype=np.float64)
+    out = np.empty(np.shape(points), dtype=np.float64)
     for t in range(n):
-        for i, pts, _ in win.push(t, sources[t], fixed[t], normals[t]):
+        for i, pts in win.push(t, points[t], parts[t], normals[t]):
             out[i] = pts
     return out

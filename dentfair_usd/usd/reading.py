@@ -8,6 +8,7 @@ problem with the input raises :class:`DentFairInputError` naming the file, prim 
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -284,9 +285,16 @@ def plan_mesh(
     except (ValueError, TypeError) as exc:
         raise DentFairInputError(f"bad settings: {exc}", file=file, prim=path) from None
     orientation = UsdGeom.Mesh(prim).GetOrientationAttr().Get()
-    context = context_samples(list(samples), times, options.temporal_window)
-    if context:  # the window's samples must share the processed frames' topology
-        _check_topology(prim, [times[0], *context], file)
+    mesh = UsdGeom.Mesh(prim)
+    joins = None
+    if (mesh.GetFaceVertexCountsAttr().ValueMightBeTimeVarying()
+            or mesh.GetFaceVertexIndicesAttr().ValueMightBeTimeVarying()):
+        first = read_topology(prim, times[0])
+
+        def joins(t: float) -> bool:
+            return all(np.array_equal(a, b) for a, b in zip(read_topology(prim, t), first,
+                                                            strict=True))
+    context = context_samples(list(samples), times, options.temporal_window, joins)
     return MeshPlan(
         path=path,
         n_points=n_points,
@@ -300,8 +308,12 @@ def plan_mesh(
     )
 
 
-def context_samples(samples: list[float], times: list[float | None], k: int) -> tuple[float, ...]:
+def context_samples(samples: list[float], times: list[float | None], k: int,
+                    joins: Callable[[float], bool] | None = None) -> tuple[float, ...]:
     """The authored ``samples`` within ``k`` positions of one of ``times``, not in ``times``.
+
+    Walking out from each of ``times``, a sample for which ``joins`` is false ends the window
+    on that side (a change of topology: a shot cut, as far as the window is concerned).
 
     >>> context_samples([1.0, 2.0, 3.0, 4.0, 5.0, 6.0], [3.0, 4.0], 1)
     (2.0, 5.0)
@@ -310,8 +322,16 @@ def context_samples(samples: list[float], times: list[float | None], k: int) -> 
         return ()
     chosen = set(times)
     pos = [i for i, s in enumerate(samples) if s in chosen]
-    near = {j for i in pos for j in range(max(0, i - k), min(len(samples), i + k + 1))}
-    return tuple(samples[j] for j in sorted(near) if samples[j] not in chosen)
+    near: set[int] = set()
+    for i in pos:
+        for step in (-1, 1):
+            for j in range(i + step, i + step * (k + 1), step):
+                if not 0 <= j < len(samples) or samples[j] in chosen:
+                    break
+                if joins is not None and not joins(samples[j]):
+                    break
+                near.add(j)
+    return tuple(samples[j] for j in sorted(near))
 
 
 def plan_meshes(

@@ -35,82 +35,98 @@ def test_window_weights_are_triangular_and_renormalised_at_the_ends():
 
 
 def _shot(frames=9, n=40, seed=1):
+    """Per-frame fixes, a part of them that pops from frame to frame, and flat normals."""
     rng = np.random.default_rng(seed)
-    src = rng.normal(size=(frames, n, 3))
-    fixed = src.copy()
-    fixed[:, : n // 2] += rng.normal(size=(frames, n // 2, 3))  # the other half never moves
+    fixed = rng.normal(size=(frames, n, 3))
+    part = np.zeros_like(fixed)
+    part[:, : n // 2] = rng.normal(size=(frames, n // 2, 3))  # the other half: no part
     normals = np.broadcast_to(np.array([0.0, 0.0, 1.0]), (frames, n, 3)).copy()
-    return src, fixed, normals
+    return fixed, part, normals
 
 
 def test_half_width_zero_writes_the_per_frame_fix():
-    src, fixed, normals = _shot()
-    assert np.array_equal(filter_sequence(src, fixed, normals, 0), fixed)
+    fixed, part, normals = _shot()
+    assert np.array_equal(filter_sequence(fixed, part, normals, 0), fixed)
 
 
-def test_unmoved_rows_stay_bit_for_bit_and_a_steady_correction_is_kept():
-    src, fixed, normals = _shot()
-    out = filter_sequence(src, fixed, normals, 3)
-    assert np.array_equal(out[:, 20:], src[:, 20:])
-    steady = src + np.array([0.1, -0.2, 0.3])
-    assert np.allclose(filter_sequence(src, steady, normals, 3), steady)
+def test_rows_without_a_part_stay_bit_for_bit_and_a_steady_part_is_kept():
+    fixed, part, normals = _shot()
+    out = filter_sequence(fixed, part, normals, 3)
+    assert np.array_equal(out[:, 20:], fixed[:, 20:])
+    steady = np.broadcast_to(np.array([0.1, -0.2, 0.3], dtype=np.float32), fixed.shape)
+    assert np.allclose(filter_sequence(fixed, steady, normals, 3), fixed)
+    assert np.array_equal(filter_sequence(fixed, np.zeros_like(fixed), normals, 3), fixed)
 
 
-def test_the_average_is_triangle_weighted_and_calms_a_popping_correction():
-    src, fixed, normals = _shot(frames=12)
-    out = filter_sequence(src, fixed, normals, 2)
+def test_the_part_is_triangle_weighted_and_stops_popping():
+    fixed, part, normals = _shot(frames=12)
+    out = filter_sequence(fixed, part, normals, 2)
     w = np.array([1, 2, 3, 2, 1]) / 9
     t = 5
-    expect = src[t] + np.tensordot(w, (fixed - src)[t - 2 : t + 3], axes=1)
-    assert np.allclose(out[t], expect)
+    expect = fixed[t] - part[t] + np.tensordot(w, part[t - 2 : t + 3], axes=1)
+    assert np.allclose(out[t], expect, atol=1e-6)
 
     def accel(x):
-        c = x - src
-        return np.sqrt(np.mean((c[2:] - 2 * c[1:-1] + c[:-2]) ** 2))
+        return np.sqrt(np.mean((x[2:] - 2 * x[1:-1] + x[:-2]) ** 2))
 
-    assert accel(out) < 0.3 * accel(fixed)
+    base = fixed - part
+    assert accel(out - base) < 0.3 * accel(part)
 
 
-def test_corrections_are_turned_with_the_surface():
-    """A correction along the normal of a turning surface stays along its normal."""
+def test_parts_are_turned_with_the_surface():
+    """A part along the normal of a turning surface stays along its normal."""
     angles = np.linspace(0.0, 0.6, 5)
     normals = np.stack([np.array([[np.sin(a), 0.0, np.cos(a)]]) for a in angles])
-    src = np.zeros((5, 1, 3))
-    fixed = src + 0.1 * normals
-    out = filter_sequence(src, fixed, normals, 2)
-    assert np.allclose(out, fixed)
+    part = 0.1 * normals
+    out = filter_sequence(part, part, normals, 2)
+    assert np.allclose(out, part, atol=1e-6)
 
 
 def test_chunk_with_its_context_matches_the_whole_shot():
-    src, fixed, normals = _shot(frames=10)
-    whole = filter_sequence(src, fixed, normals, 2)
-    # Frames 4 and 5 kept, 2-3 and 6-7 pushed for context only.
+    fixed, part, normals = _shot(frames=10)
+    whole = filter_sequence(fixed, part, normals, 2)
+    # Frames 4 and 5 kept, 2-3 and 6-7 pushed for context only (no points, as the runner does).
     win = TemporalWindow([2, 3, 4, 5, 6, 7], [4, 5], 2)
     got = {}
     for t in range(2, 8):
-        for i, pts, source in win.push(t, src[t], fixed[t], normals[t]):
-            assert np.array_equal(source, src[i])
+        for i, pts in win.push(t, fixed[t] if t in (4, 5) else None, part[t], normals[t]):
             got[i] = pts
     assert sorted(got) == [4, 5]
     assert all(np.array_equal(got[i], whole[i]) for i in got)
 
 
+def test_frames_without_a_part_count_as_zero():
+    fixed, part, normals = _shot(frames=5)
+    win = TemporalWindow(range(5), range(5), 1)
+    got = {}
+    for t in range(5):
+        for i, pts in win.push(t, fixed[t], part[t] if t != 2 else None, normals[t]):
+            got[i] = pts
+    zero = part.copy()
+    zero[2] = 0.0
+    assert all(np.array_equal(got[i], r) for i, r in enumerate(filter_sequence(fixed, zero,
+                                                                                 normals, 1)))
+
+
 def test_frames_come_out_once_in_order_and_hold_a_bounded_window():
-    src, fixed, normals = _shot(frames=30)
+    fixed, part, normals = _shot(frames=30)
     win = TemporalWindow(range(30), range(30), 3)
     order = []
     for t in range(30):
-        order += [i for i, _, _ in win.push(t, src[t], fixed[t], normals[t])]
+        order += [i for i, _ in win.push(t, fixed[t], part[t], normals[t])]
         assert len(win._held) <= 2 * 3 + 1
     assert order == list(range(30))
 
 
 def test_out_of_order_pushes_and_bad_settings_are_refused():
-    src, fixed, normals = _shot(frames=3)
+    fixed, part, normals = _shot(frames=3)
     win = TemporalWindow([0, 1, 2], [0, 1, 2], 1)
     with pytest.raises(ValueError, match="out of order"):
-        list(win.push(1, src[1], fixed[1], normals[1]))
+        list(win.push(1, fixed[1], part[1], normals[1]))
     with pytest.raises(ValueError, match="ascending"):
         TemporalWindow([0, 2, 1], [0], 1)
     with pytest.raises(ValueError, match="whole number"):
         TemporalWindow([0, 1], [0], -1)
+    win = TemporalWindow([0], [0], 0)
+    with pytest.raises(ValueError, match="without its points"):
+        list(win.push(0, None, None, None))

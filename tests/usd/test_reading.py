@@ -126,17 +126,20 @@ def test_context_samples_are_the_window_around_the_processed_frames():
     assert context_samples(samples, [2.0, 5.0], 1) == (1.0, 3.0, 4.0, 6.0)
     assert context_samples(samples, [3.0], 0) == ()
     assert context_samples([], [None], 3) == ()
+    # A sample that does not join (another topology) ends the window on its side.
+    assert context_samples(samples, [3.0], 3, joins=lambda t: t != 5.0) == (1.0, 2.0, 4.0)
 
 
-def test_plan_names_the_temporal_window_context_and_checks_its_topology(tmp_path):
+def test_plan_names_the_temporal_window_context_and_stops_it_at_a_topology_change(tmp_path):
     path = write_mesh_stage(tmp_path / "s.usda", frames=6)
     (plan,) = plan_meshes(open_stage(path), frames=[1003.0], overrides={"temporal_window": 2})
     assert plan.times == (1003.0,) and plan.context == (1001.0, 1002.0, 1004.0, 1005.0)
-    (plan,) = plan_meshes(open_stage(path), frames=[1003.0])
+    (plan,) = plan_meshes(open_stage(path), frames=[1003.0], overrides={"temporal_window": 0})
     assert plan.context == ()
-    # The topology changes at 1003: frames 1001-1002 alone are fine, not with their window.
+    # The topology changes at 1003 (and stays): the window of 1001-1002 ends before it.
     path = write_mesh_stage(tmp_path / "t.usda", topology_change=True)
-    plan_meshes(open_stage(path), frames=[1001.0, 1002.0])
-    with pytest.raises(DentFairInputError) as e:
-        plan_meshes(open_stage(path), frames=[1001.0, 1002.0], overrides={"temporal_window": 1})
-    assert "frame 1003" in str(e.value) and PRIM in str(e.value)
+    (plan,) = plan_meshes(open_stage(path), frames=[1001.0, 1002.0],
+                          overrides={"temporal_window": 1})
+    assert plan.context == ()
+    (plan,) = plan_meshes(open_stage(path), frames=[1004.0], overrides={"temporal_window": 3})
+    assert plan.context == (1003.0,)

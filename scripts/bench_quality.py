@@ -25,9 +25,10 @@ surface; the jitter can), and ``n-jitter``, the jitter ratio of the normal compo
 every selected noisy case again with frame 0's noise carried by the surface to every frame
 (``cases.baked_noise``), as a scan's noise is, instead of drawn anew each frame: the input's
 changes over time are then the dent's alone, and the jitter ratio is measured against them.
-``--temporal-window K`` adds a ``dentfair window K`` row: the ``dentfair`` frames averaged
-over K samples on each side (``core.temporal.filter_sequence``, as ``--temporal-window`` of
-``dentfair fix`` does); its ``ms/frame`` includes the averaging.
+The ``dentfair`` rows go through its temporal window (``--temporal-window K``, default the
+option's; ``core.temporal.filter_sequence``) as ``dentfair fix`` writes them, and where that
+changed anything (a denoised region) a ``dentfair per frame`` row shows the fix before it;
+``ms/frame`` includes the window.
 ``ms/frame`` is the wall time of the per-frame call (set-up, done once per mesh, excluded);
 ``--stages`` rows time the whole CLI run, Python start-up and USD I/O included.
 
@@ -38,7 +39,7 @@ Usage::
     python scripts/bench_quality.py --markdown --json bench.json  # + the README's two tables
     python scripts/bench_quality.py --stages              # also sample_stages/NAME.usda
     python scripts/bench_quality.py --cases '*_noisy' --baked-noise  # noise drawn once
-    python scripts/bench_quality.py --cases '*_noisy' --baked-noise --temporal-window 5
+    python scripts/bench_quality.py --cases '*_noisy' --baked-noise --temporal-window 0
     python scripts/bench_quality.py --no-cases --stages   # only the stages
 
 Exit status 1 if a package method moves an envelope-0 vertex (outside change != 0) or fails.
@@ -68,7 +69,7 @@ from dentfair_usd.core import metrics  # noqa: E402
 from dentfair_usd.core.fairing import envelope_weight  # noqa: E402
 from dentfair_usd.core.normals import vertex_normals  # noqa: E402
 from dentfair_usd.core.options import DentFairOptions  # noqa: E402
-from dentfair_usd.core.pipeline import DentFairer, remove_dents  # noqa: E402
+from dentfair_usd.core.pipeline import DentFairer, FrameResult, remove_dents  # noqa: E402
 from dentfair_usd.core.temporal import filter_sequence  # noqa: E402
 from dentfair_usd.core.topology import MeshTopology  # noqa: E402
 
@@ -87,7 +88,8 @@ COLUMNS = (
     ("ms_per_frame", "ms/frame", "{:.1f}"),
 )
 
-Runner = Callable[[np.ndarray], np.ndarray]  # one frame of D (N, 3) -> P (N, 3)
+# One frame of D (N, 3) -> P (N, 3), or dentfair's FrameResult (P and its fill part).
+Runner = Callable[[np.ndarray], "np.ndarray | FrameResult"]
 
 
 # ---------------------------------------------------------------------------- methods
@@ -101,7 +103,7 @@ def core_runner(case: case_lib.DentCase, method: str) -> Runner:
     )
     if not np.array_equal(first, fairer.fix(case.dented[0], case.envelope).points):
         raise RuntimeError("DentFairer.fix and remove_dents disagree on frame 0")
-    return lambda d: fairer.fix(d, case.envelope).points
+    return lambda d: fairer.fix(d, case.envelope)
 
 
 def trimesh_runner(case: case_lib.DentCase, method: str) -> Runner:
@@ -173,14 +175,18 @@ def quality(
     }
 
 
-def window_method(half_width: int) -> str:
-    """Row label of ``dentfair`` with its temporal window."""
-    return f"dentfair window {half_width}"
+PER_FRAME = "dentfair per frame"  # dentfair without its temporal window
 
 
-def bench_case(case: case_lib.DentCase, methods: list[str], window: int = 0) -> dict:
-    """Rows for the dented input and every method on one case; with ``window`` > 0 also
-    ``dentfair`` with that temporal window."""
+def bench_case(case: case_lib.DentCase, methods: list[str], window: int | None = None) -> dict:
+    """Rows for the dented input and every method on one case.
+
+    ``dentfair`` runs per frame and then through its temporal window (``window`` samples on
+    each side, default the option's), as ``dentfair fix`` writes it; where the window changed
+    anything a ``dentfair per frame`` row shows the frames before it.
+    """
+    if window is None:
+        window = DentFairOptions().temporal_window
     T, D, e, topo = case.truth, case.dented, case.envelope, case.topology
     ref = quality(D, T, D, e, topo)
     ref.update(method="input (D)", ms_per_frame=None)
@@ -199,19 +205,26 @@ def bench_case(case: case_lib.DentCase, methods: list[str], window: int = 0) -> 
                 t0 = time.perf_counter()
                 out.append(run(d))
                 elapsed += time.perf_counter() - t0
+            fills = None
+            if out and isinstance(out[0], FrameResult):
+                fills = [r.fill for r in out]
+                out = [r.points for r in out]
             P = np.stack(out)
+            if method == "dentfair" and window > 0 and any(f is not None for f in fills):
+                per_frame = {"method": PER_FRAME, **quality(P, T, D, e, topo),
+                             "ms_per_frame": 1e3 * elapsed / len(D)}
+                t0 = time.perf_counter()
+                normals = np.stack([vertex_normals(d, topo) for d in D])
+                parts = np.stack([np.zeros_like(p) if f is None else f
+                                  for f, p in zip(fills, P, strict=True)])
+                P = filter_sequence(P, parts, normals, window)
+                elapsed += time.perf_counter() - t0
+                rows.append(per_frame)
             row.update(quality(P, T, D, e, topo))
             row["ms_per_frame"] = 1e3 * elapsed / len(D)
         except Exception as exc:  # a failing method is a row, not the end of the benchmark
             row["error"] = f"{type(exc).__name__}: {exc}"
         rows.append(row)
-        if method == "dentfair" and window > 0 and "error" not in row:
-            t0 = time.perf_counter()
-            normals = np.stack([vertex_normals(d, topo) for d in D])
-            Q = filter_sequence(D, P, normals, window)
-            extra = {"method": window_method(window), **quality(Q, T, D, e, topo)}
-            extra["ms_per_frame"] = row["ms_per_frame"] + 1e3 * (time.perf_counter() - t0) / len(D)
-            rows.append(extra)
     return {
         "case": case.name, "n_vertices": case.n_vertices, "n_faces": case.topology.n_faces,
         "n_frames": case.n_frames, "mode": case.mode, "triangles": case.triangles,
@@ -469,8 +482,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--baked-noise", action="store_true",
                     help="also each selected noisy case with its noise baked into the surface "
                          "(drawn once, carried by the mesh) instead of drawn every frame")
-    ap.add_argument("--temporal-window", type=int, default=0, metavar="K",
-                    help="also dentfair with this temporal window (K samples on each side)")
+    ap.add_argument("--temporal-window", type=int, default=None, metavar="K",
+                    help="dentfair's temporal window, K samples on each side (default: the "
+                         "option's; 0: none)")
     ap.add_argument("--per-frame", action="store_true",
                     help="also print every method's normal residual ratio frame by frame")
     ap.add_argument("--export", type=Path, metavar="DIR",

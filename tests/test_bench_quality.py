@@ -60,17 +60,17 @@ def test_baked_noise_adds_each_noisy_case_with_its_noise_drawn_once(bench, tmp_p
     assert names == ["ridge_quad", "ridge_quad_noisy", "ridge_quad_noisy_baked"]
 
 
-def test_temporal_window_adds_a_dentfair_row_the_summary_does_not_count_as_a_peer(bench,
-                                                                                   tmp_path):
+def test_dentfair_rows_go_through_the_temporal_window_on_denoised_cases(bench, tmp_path):
     import json
 
     out = tmp_path / "w.json"
-    assert bench.main(["--cases", "ridge_quad", "--methods", "dentfair", "laplacian",
-                       "--temporal-window", "2", "--json", str(out)]) == 0
-    (case,) = json.loads(out.read_text())["cases"]
-    rows = {r["method"]: r for r in case["rows"]}
-    win, plain = rows[bench.window_method(2)], rows["dentfair"]
+    assert bench.main(["--cases", "ridge_quad", "ridge_quad_noisy", "--methods", "dentfair",
+                       "laplacian", "--temporal-window", "2", "--json", str(out)]) == 0
+    clean, noisy = json.loads(out.read_text())["cases"]
+    assert bench.PER_FRAME not in {r["method"] for r in clean["rows"]}  # nothing denoised
+    rows = {r["method"]: r for r in noisy["rows"]}
+    win, per_frame = rows["dentfair"], rows[bench.PER_FRAME]
     assert win["outside_change"] == 0.0
-    assert win["normal_residual_ratio"] != plain["normal_residual_ratio"]
-    line = bench.summary_table([case], []).splitlines()[2].split(" | ")
-    assert line[3].startswith("laplacian")
+    assert win["normal_residual_ratio"] != per_frame["normal_residual_ratio"]
+    line = bench.summary_table([noisy], []).splitlines()[2].split(" | ")
+    assert line[3].startswith("laplacian")  # the per-frame row is not a peer

@@ -91,9 +91,10 @@ class FrameOutput:
     moved : int
         Vertices that moved.
     fill, normals, source : (N, 3) float32, optional
-        For a mesh with a temporal window: the fix's fill part (``None`` for none), the
-        input's unit vertex normals and the input itself; the writer averages the fills.
-        A context sample of the window has no ``points`` and no ``source``.
+        For a mesh with a temporal window: the fix's fill part and the input's normals on
+        the painted rows (``None`` without a fill: nothing denoised), and the input itself;
+        the writer averages the fills. A context sample of the window has no ``points`` and
+        no ``source``.
     inside : (N,) bool, optional
         Envelope > 0, with ``source``.
     """
@@ -197,19 +198,17 @@ def process_frame(input_path: str, t: float | None, plans: Sequence[Any],
             _STATE["fairers"][key] = fairer
         pts, env = reader.read(plan, t)
         if plan.path in context:
-            fill = normals = None
-            if fairer.denoises(pts, env):
-                fill = fairer.fix(pts, env).fill
-                normals = None if fill is None else _normals(fairer, pts)
+            res = fairer.fix(pts, env) if fairer.denoises(pts, env) else None
             out.append(FrameOutput(plan.path, t, None, 0, 0.0, 0.0, 0,
-                                   fill=_f32(fill), normals=normals))
+                                   fill=_f32(res and res.fill),
+                                   normals=_f32(res and res.fill_normals)))
             continue
         res = fairer.fix(pts, env)
         fixed = res.points.astype(np.float32)
         inside = env > 0
         window = {}
         if plan.options.temporal_window > 0:
-            window = dict(fill=_f32(res.fill), normals=_normals(fairer, pts),
+            window = dict(fill=_f32(res.fill), normals=_f32(res.fill_normals),
                           source=pts.astype(np.float32), inside=inside)
         rms, moved = _movement(fixed, pts, inside)
         out.append(FrameOutput(plan.path, t, fixed, int(res.n_seeds), float(res.max_correction),
@@ -219,14 +218,6 @@ def process_frame(input_path: str, t: float | None, plans: Sequence[Any],
 
 def _f32(a: np.ndarray | None) -> np.ndarray | None:
     return None if a is None else a.astype(np.float32)
-
-
-def _normals(fairer: Any, points: np.ndarray) -> np.ndarray:
-    """(N, 3) float32 unit vertex normals of the input, for the temporal window."""
-    from .core.normals import vertex_normals
-
-    return vertex_normals(points, fairer.topology, left_handed=fairer.left_handed).astype(
-        np.float32)
 
 
 def _movement(fixed: np.ndarray, source: np.ndarray, inside: np.ndarray) -> tuple[float, int]:
@@ -527,18 +518,21 @@ class _MeshWindow:
 
         self.window = TemporalWindow(sorted((*plan.times, *plan.context)), plan.times,
                                      plan.options.temporal_window)
-        self.pending: dict[float | None, tuple] = {}  # kept time: seeds, source, envelope > 0
+        self.pending: dict[float | None, FrameOutput] = {}  # kept, not yet written
 
     def outputs(self, o: FrameOutput) -> Iterator[FrameOutput]:
         """Push one frame; yield the kept frames it completes, filtered, in time order."""
         if o.points is not None:
-            self.pending[o.time] = (o.n_seeds, o.source, o.inside)
-        for t, pts in self.window.push(o.time, o.points, o.fill, o.normals):
-            n_seeds, src, inside = self.pending.pop(t)
+            self.pending[o.time] = o
+        for t, pts, changed in self.window.push(o.time, o.points, o.fill, o.normals):
+            done = self.pending.pop(t)
+            if not changed:  # no fill in the window: the frame as the worker fixed it
+                yield done
+                continue
             fixed = pts.astype(np.float32)
-            rms, moved = _movement(fixed, src, inside)
-            top = float(np.linalg.norm(fixed - src.astype(np.float64), axis=1).max(initial=0.0))
-            yield FrameOutput(o.path, t, fixed, n_seeds, top, rms, moved)
+            rms, moved = _movement(fixed, done.source, done.inside)
+            top = np.linalg.norm(fixed - done.source.astype(np.float64), axis=1).max(initial=0.0)
+            yield FrameOutput(o.path, t, fixed, done.n_seeds, float(top), rms, moved)
 
 
 def _layer_record(input_path: str, times: list[float], settings: dict,

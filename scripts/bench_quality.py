@@ -205,18 +205,20 @@ def bench_case(case: case_lib.DentCase, methods: list[str], window: int | None =
                 t0 = time.perf_counter()
                 out.append(run(d))
                 elapsed += time.perf_counter() - t0
-            fills = None
-            if out and isinstance(out[0], FrameResult):
-                fills = [r.fill for r in out]
-                out = [r.points for r in out]
+            results = out if out and isinstance(out[0], FrameResult) else None
+            if results is not None:
+                out = [r.points for r in results]
             P = np.stack(out)
-            if method == "dentfair" and window > 0 and any(f is not None for f in fills):
+            if (method == "dentfair" and window > 0
+                    and any(r.fill is not None for r in results)):
                 per_frame = {"method": PER_FRAME, **quality(P, T, D, e, topo),
                              "ms_per_frame": 1e3 * elapsed / len(D)}
                 t0 = time.perf_counter()
-                normals = np.stack([vertex_normals(d, topo) for d in D])
-                parts = np.stack([np.zeros_like(p) if f is None else f
-                                  for f, p in zip(fills, P, strict=True)])
+                # As the runner does: no fill and no normals (zeros) where nothing was denoised.
+                parts = np.stack([np.zeros_like(p) if r.fill is None else r.fill
+                                  for r, p in zip(results, P, strict=True)])
+                normals = np.stack([np.zeros_like(p) if r.fill_normals is None
+                                    else r.fill_normals for r, p in zip(results, P, strict=True)])
                 P = filter_sequence(P, parts, normals, window)
                 elapsed += time.perf_counter() - t0
                 rows.append(per_frame)

@@ -1314,7 +1314,7 @@ def dentfair_frame(
     regions: RegionCache,
     *,
     left_handed: bool = False,
-) -> tuple[np.ndarray, int, np.ndarray | None]:
+) -> tuple[np.ndarray, int, np.ndarray | None, np.ndarray | None]:
     """Remove dents from one frame with the seed's method (paper steps 1-7).
 
     Parameters
@@ -1332,9 +1332,12 @@ def dentfair_frame(
         A new array; rows outside the region are copies of ``points``.
     n_seeds : int
     fill : (N, 3) float64 or None
-        On a denoised region, the part of ``fixed - points`` that fills the dent (the fill's
-        normal move from the denoised copy, envelope-weighted), which the temporal window
-        averages over frames (:mod:`~dentfair_usd.core.temporal`); None elsewhere.
+        On a denoised region with a dent, the part of ``fixed - points`` that fills it (the
+        fill's normal move from the denoised copy, envelope-weighted), which the temporal
+        window averages over frames (:mod:`~dentfair_usd.core.temporal`); None elsewhere.
+    fill_normals : (N, 3) float64 or None
+        With ``fill``: the unit vertex normals of ``points`` on the region's rows (zero
+        elsewhere), along which the window turns the fills of other frames.
     """
     out = np.array(points, dtype=np.float64)
     region = regions.get(envelope > 0)
@@ -1344,6 +1347,7 @@ def dentfair_frame(
     e = envelope[region.vertices]
     p = p_in
     normals = vertex_normals(p, sub, left_handed=left_handed)
+    input_normals = normals
     slide = np.zeros_like(p_in)  # the tangential part of the denoising, added to the result
     if _denoises(p, sub, normals, nr, options):
         # Scanner-like noise hides the valley and makes every curvature estimate random: work
@@ -1374,7 +1378,7 @@ def dentfair_frame(
         if denoised:
             w = envelope_weight(e, options.envelope_sweeps)[:, None]
             out[region.vertices[:nr]] = (p_in + w * (normal_part(p - p_in, p, sub) + slide))[:nr]
-        return out, 0, None
+        return out, 0, None, None
 
     # Step 3: precise curvature at the seeds; the direction across the valley. With curvature
     # guidance the whole domain needs it anyway: fit once and read the seeds off it (each
@@ -1413,7 +1417,7 @@ def dentfair_frame(
     free, hold = zone_hold(membership)
 
     # Step 6: anisotropic relaxation.
-    fill_part = None
+    fill_part = fill_normals = None
     if options.iterations > 0:
         rows, cols = sub.umbrella_rows, sub.umbrella_indices
         f = anisotropic_weights(p, normals, directions, coherence, rows, cols,
@@ -1438,11 +1442,12 @@ def dentfair_frame(
         weight = envelope_weight(e, options.envelope_sweeps)
         fixed = p_in + weight[:, None] * (normal_part(solved - p_in, solved, sub) + slide)
         if denoised:
-            fill_part = np.zeros_like(out)
-            fill_part[region.vertices[:nr]] = (weight[:, None]
-                                               * normal_part(solved - p, solved, sub))[:nr]
+            fill_part, fill_normals = np.zeros_like(out), np.zeros_like(out)
+            rows = region.vertices[:nr]
+            fill_part[rows] = (weight[:, None] * normal_part(solved - p, solved, sub))[:nr]
+            fill_normals[rows] = input_normals[:nr]
 
     # Step 7: blend the pulled area into the rest.
     fixed = blend(fixed, sub, np.where(free, e, 0.0), options.blend_iterations, nr)
     out[region.vertices[:nr]] = fixed[:nr]
-    return out, int(seeds.size), fill_part
+    return out, int(seeds.size), fill_part, fill_normals

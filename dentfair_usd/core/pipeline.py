@@ -32,15 +32,18 @@ class FrameResult:
     max_correction : float
         Largest displacement, in the points' units.
     fill : (N, 3) float64 or None
-        Where the painted region was denoised: the part of ``points - input`` that fills the
-        dent, which ``temporal_window`` averages over frames
+        Where the painted region was denoised and a dent found: the part of ``points -
+        input`` that fills the dent, which ``temporal_window`` averages over frames
         (:class:`~dentfair_usd.core.temporal.TemporalWindow`); None otherwise.
+    fill_normals : (N, 3) float64 or None
+        With ``fill``: the input's unit vertex normals on the painted rows, zero elsewhere.
     """
 
     points: np.ndarray
     n_seeds: int
     max_correction: float
     fill: np.ndarray | None = None
+    fill_normals: np.ndarray | None = None
 
 
 def validate_points(points: object, n_vertices: int | None = None) -> np.ndarray:
@@ -125,13 +128,13 @@ class DentFairer:
             return FrameResult(out, 0, 0.0)
         if opt.method != "dentfair":
             e = e * strength  # the baselines: strength scales every step (eq. 2)
-        n_seeds, fill = 0, None
+        n_seeds, fill, fill_normals = 0, None, None
         if opt.method == "laplacian":
             fixed = laplacian_smooth(out, self.topology, e, opt.baseline_iterations)
         elif opt.method == "taubin":
             fixed = taubin_smooth(out, self.topology, e, opt.baseline_iterations)
         else:
-            fixed, n_seeds, fill = dentfair_frame(
+            fixed, n_seeds, fill, fill_normals = dentfair_frame(
                 out, e, self.topology, opt, self._regions, left_handed=self.left_handed
             )
             if strength != 1.0:  # the fraction of the converged correction applied
@@ -141,7 +144,8 @@ class DentFairer:
         frozen = e <= 0
         fixed[frozen] = out[frozen]
         delta = np.linalg.norm(fixed - out, axis=1)
-        return FrameResult(fixed, n_seeds, float(delta.max()) if delta.size else 0.0, fill)
+        return FrameResult(fixed, n_seeds, float(delta.max()) if delta.size else 0.0, fill,
+                           fill_normals)
 
     def denoises(self, points: np.ndarray, envelope: np.ndarray) -> bool:
         """Whether :meth:`fix` works this frame's painted region on a denoised copy (so its

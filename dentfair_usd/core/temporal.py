@@ -106,8 +106,8 @@ class TemporalWindow:
         self._emit = 0  # index of the next time to be filtered
 
     def push(self, time: float, points: np.ndarray | None, part: np.ndarray | None,
-             normals: np.ndarray | None) -> Iterator[tuple[float, np.ndarray]]:
-        """Add one frame; yield ``(time, points)`` for each kept frame now complete.
+             normals: np.ndarray | None) -> Iterator[tuple[float, np.ndarray, bool]]:
+        """Add one frame; yield each kept frame it completes.
 
         Parameters
         ----------
@@ -117,8 +117,11 @@ class TemporalWindow:
             The per-frame fix.
         part : (N, 3) float, or None for none
             The part of the fix to average.
-        normals : (N, 3) float
-            Unit vertex normals of the input; needed with ``part`` and at kept times.
+        normals : (N, 3) float, or None
+            Unit vertex normals of the input, at least where ``part`` is not zero; with them
+            at the centre, the other frames' parts are turned by the rotation between their
+            normals and these (a frame without a part has none: its neighbours' parts are
+            then averaged unturned).
 
         Yields
         ------
@@ -128,18 +131,20 @@ class TemporalWindow:
             ``w_j`` of :func:`window_weights` and ``R_j`` the rotation from sample ``j``'s
             normals to this one's. Where no part of the window moves a row, it is the
             per-frame fix bit for bit.
+        changed : bool
+            Whether any frame of the window had a part (else ``points`` is the fix as pushed).
         """
         if self._next >= len(self.times) or time != self.times[self._next]:
             expected = self.times[self._next] if self._next < len(self.times) else "none"
             raise ValueError(f"frame {time} pushed out of order (expected {expected})")
-        # The fix as given (the runner's is float32), the part and normals in float32: at most
-        # 36 bytes a vertex a frame for a float32 fix, for 2 K + 1 frames.
+        # The fix as given (the runner's is float32), the part and normals in float32: 12
+        # bytes a vertex a frame for a float32 fix without a part, 36 with one, 2 K + 1 frames.
         self._held.append((self._next, None if points is None else np.asarray(points),
                            _f32(part), _f32(normals)))
         self._next += 1
         yield from self._ready(self._next - 1)
 
-    def _ready(self, last: int) -> Iterator[tuple[float, np.ndarray]]:
+    def _ready(self, last: int) -> Iterator[tuple[float, np.ndarray, bool]]:
         end = last == len(self.times) - 1
         while self._emit < len(self.times) and (self._emit + self.k <= last or end):
             centre = self._emit
@@ -147,26 +152,28 @@ class TemporalWindow:
             while self._held and self._held[0][0] < centre - self.k:
                 self._held.popleft()
             if self.times[centre] in self.keep:
-                yield self.times[centre], self._filtered(centre)
+                yield (self.times[centre], *self._filtered(centre))
 
-    def _filtered(self, centre: int) -> np.ndarray:
+    def _filtered(self, centre: int) -> tuple[np.ndarray, bool]:
         window = [h for h in self._held if abs(h[0] - centre) <= self.k]
         _, points, own, n0 = next(h for h in window if h[0] == centre)
         if points is None:
             raise ValueError(f"kept frame {self.times[centre]} was pushed without its points")
         out = np.array(points, dtype=np.float64)
         if all(h[2] is None for h in window):
-            return out
+            return out, False
         w = window_weights(np.array([h[0] - centre for h in window]), self.k)
         # The change: the average less this frame's own part; exactly 0 where no part moves
         # a row, and for K = 0.
         delta = np.zeros_like(out)
         for wj, (j, _, part, nj) in zip(w, window, strict=True):
-            if part is not None:
-                delta += wj * (part if j == centre else rotate_between(part, nj, n0))
+            if part is None:
+                continue
+            turn = j != centre and n0 is not None and nj is not None
+            delta += wj * (rotate_between(part, nj, n0) if turn else part)
         if own is not None:
             delta -= own
-        return out + delta
+        return out + delta, True
 
 
 def _f32(a: np.ndarray | None) -> np.ndarray | None:
@@ -192,6 +199,6 @@ def filter_sequence(points: np.ndarray, parts: np.ndarray, normals: np.ndarray,
     win = TemporalWindow(range(n), range(n), half_width)
     out = np.empty(np.shape(points), dtype=np.float64)
     for t in range(n):
-        for i, pts in win.push(t, points[t], parts[t], normals[t]):
+        for i, pts, _ in win.push(t, points[t], parts[t], normals[t]):
             out[i] = pts
     return out

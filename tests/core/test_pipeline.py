@@ -227,3 +227,34 @@ def test_a_wrinkle_on_a_noisy_wave_is_seeded_against_the_background(triangles):
     fixed = np.stack([fairer.fix(d, case.envelope).points for d in case.dented])
     assert metrics.normal_residual_ratio(fixed, case.truth, case.dented, case.envelope,
                                          case.topology) < 0.5
+
+
+def test_fill_part_and_denoise_decision_on_noisy_and_clean_frames():
+    from dentfair_usd.core import cases
+
+    noisy = cases.make_case("neck_tri_noisy")
+    fairer = DentFairer(noisy.face_vertex_counts, noisy.face_vertex_indices, noisy.n_vertices,
+                        DentFairOptions(mode=noisy.mode))
+    res = fairer.fix(noisy.dented[0], noisy.envelope)
+    assert fairer.denoises(noisy.dented[0], noisy.envelope)
+    assert res.n_seeds > 0 and res.fill is not None
+    painted = noisy.envelope > 0
+    assert np.abs(res.fill[painted]).max() > 0 and not res.fill[~painted].any()
+    # The fill is part of the correction, and the normals are the input's, unit, painted only.
+    assert np.abs(res.fill).max() <= np.abs(res.points - noisy.dented[0]).max() * 1.5
+    n = np.linalg.norm(res.fill_normals, axis=1)
+    assert np.allclose(n[painted], 1.0) and not n[~painted].any()
+    half = DentFairer(noisy.face_vertex_counts, noisy.face_vertex_indices, noisy.n_vertices,
+                      DentFairOptions(mode=noisy.mode, strength=0.5))
+    assert np.allclose(half.fix(noisy.dented[0], noisy.envelope).fill, 0.5 * res.fill)
+
+    clean = cases.make_case("neck_tri")
+    fairer = DentFairer(clean.face_vertex_counts, clean.face_vertex_indices, clean.n_vertices,
+                        DentFairOptions(mode=clean.mode))
+    res = fairer.fix(clean.dented[0], clean.envelope)
+    assert res.n_seeds > 0 and res.fill is None and res.fill_normals is None
+    assert not fairer.denoises(clean.dented[0], clean.envelope)
+    explicit = DentFairer(noisy.face_vertex_counts, noisy.face_vertex_indices,
+                          noisy.n_vertices, DentFairOptions(mode=noisy.mode, iterations=5))
+    assert not explicit.denoises(noisy.dented[0], noisy.envelope)
+    assert explicit.fix(noisy.dented[0], noisy.envelope).fill is None

@@ -89,7 +89,9 @@ def test_chunk_with_its_context_matches_the_whole_shot():
     win = TemporalWindow([2, 3, 4, 5, 6, 7], [4, 5], 2)
     got = {}
     for t in range(2, 8):
-        for i, pts in win.push(t, fixed[t] if t in (4, 5) else None, part[t], normals[t]):
+        for i, pts, changed in win.push(t, fixed[t] if t in (4, 5) else None, part[t],
+                                        normals[t]):
+            assert changed
             got[i] = pts
     assert sorted(got) == [4, 5]
     assert all(np.array_equal(got[i], whole[i]) for i in got)
@@ -100,7 +102,7 @@ def test_frames_without_a_part_count_as_zero():
     win = TemporalWindow(range(5), range(5), 1)
     got = {}
     for t in range(5):
-        for i, pts in win.push(t, fixed[t], part[t] if t != 2 else None, normals[t]):
+        for i, pts, _ in win.push(t, fixed[t], part[t] if t != 2 else None, normals[t]):
             got[i] = pts
     zero = part.copy()
     zero[2] = 0.0
@@ -108,12 +110,35 @@ def test_frames_without_a_part_count_as_zero():
                                                                                  normals, 1)))
 
 
+def test_a_window_without_parts_passes_the_fix_through_and_says_so():
+    fixed, _, _ = _shot(frames=4)
+    win = TemporalWindow(range(4), range(4), 2)
+    got = [x for t in range(4) for x in win.push(t, fixed[t], None, None)]
+    assert [c for _, _, c in got] == [False] * 4
+    assert all(np.array_equal(p, fixed[i]) for i, p, _ in got)
+
+
+def test_a_centre_without_normals_takes_its_neighbours_parts_unturned():
+    """A frame without a fill of its own (not denoised) has no normals to turn toward."""
+    angles = np.linspace(0.0, 0.6, 3)
+    normals = np.stack([np.array([[np.sin(a), 0.0, np.cos(a)]]) for a in angles])
+    part = 0.1 * normals
+    fixed = np.zeros((3, 1, 3))
+    win = TemporalWindow(range(3), [1], 1)
+    out = [x for t in range(3)
+           for x in win.push(t, fixed[t], None if t == 1 else part[t],
+                             None if t == 1 else normals[t])]
+    ((_, pts, changed),) = out
+    assert changed
+    assert np.allclose(pts, 0.25 * (part[0] + part[2]), atol=1e-6)
+
+
 def test_frames_come_out_once_in_order_and_hold_a_bounded_window():
     fixed, part, normals = _shot(frames=30)
     win = TemporalWindow(range(30), range(30), 3)
     order = []
     for t in range(30):
-        order += [i for i, _ in win.push(t, fixed[t], part[t], normals[t])]
+        order += [i for i, _, _ in win.push(t, fixed[t], part[t], normals[t])]
         assert len(win._held) <= 2 * 3 + 1
     assert order == list(range(30))
 

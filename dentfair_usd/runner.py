@@ -90,13 +90,13 @@ class FrameOutput:
         RMS displacement over vertices with envelope > 0.
     moved : int
         Vertices that moved.
-    fill, normals, source : (N, 3) float32, optional
-        For a mesh with a temporal window: the fix's fill part and the input's normals on
-        the painted rows (``None`` without a fill: nothing denoised), and the input itself;
-        the writer averages the fills. A context sample of the window has no ``points`` and
-        no ``source``.
-    inside : (N,) bool, optional
-        Envelope > 0, with ``source``.
+    rows : (R,) int, optional
+        For a mesh with a temporal window: the painted rows (envelope > 0), which the next
+        three give.
+    fill, normals, source : (R, 3) float32, optional
+        The fix's fill part and the input's normals (``None`` without a fill: nothing
+        denoised), and the input; the writer averages the fills. A context sample of the
+        window has no ``points`` and no ``source``.
     """
 
     path: str
@@ -106,10 +106,10 @@ class FrameOutput:
     max_correction: float
     rms_correction: float
     moved: int
+    rows: np.ndarray | None = None
     fill: np.ndarray | None = None
     normals: np.ndarray | None = None
     source: np.ndarray | None = None
-    inside: np.ndarray | None = None
 
 
 @dataclass
@@ -197,34 +197,36 @@ def process_frame(input_path: str, t: float | None, plans: Sequence[Any],
                                 left_handed=plan.left_handed)
             _STATE["fairers"][key] = fairer
         pts, env = reader.read(plan, t)
+        rows = np.flatnonzero(env > 0)
         if plan.path in context:
             res = fairer.fix(pts, env) if fairer.denoises(pts, env) else None
-            out.append(FrameOutput(plan.path, t, None, 0, 0.0, 0.0, 0,
-                                   fill=_f32(res and res.fill),
-                                   normals=_f32(res and res.fill_normals)))
+            fill = None if res is None else _rows_f32(res.fill, rows)
+            out.append(FrameOutput(plan.path, t, None, 0, 0.0, 0.0, 0, fill=fill,
+                                   normals=None if fill is None else
+                                   _rows_f32(res.fill_normals, rows), rows=rows))
             continue
         res = fairer.fix(pts, env)
         fixed = res.points.astype(np.float32)
-        inside = env > 0
         window = {}
         if plan.options.temporal_window > 0:
-            window = dict(fill=_f32(res.fill), normals=_f32(res.fill_normals),
-                          source=pts.astype(np.float32), inside=inside)
-        rms, moved = _movement(fixed, pts, inside)
+            window = dict(fill=_rows_f32(res.fill, rows),
+                          normals=_rows_f32(res.fill_normals, rows),
+                          source=pts[rows].astype(np.float32), rows=rows)
+        rms, moved = _movement(fixed[rows], pts[rows])
         out.append(FrameOutput(plan.path, t, fixed, int(res.n_seeds), float(res.max_correction),
                                rms, moved, **window))
     return out
 
 
-def _f32(a: np.ndarray | None) -> np.ndarray | None:
-    return None if a is None else a.astype(np.float32)
+def _rows_f32(a: np.ndarray | None, rows: np.ndarray) -> np.ndarray | None:
+    return None if a is None else a[rows].astype(np.float32)
 
 
-def _movement(fixed: np.ndarray, source: np.ndarray, inside: np.ndarray) -> tuple[float, int]:
-    """RMS displacement of ``fixed`` from ``source`` over ``inside``, and how many vertices
-    moved."""
+def _movement(fixed: np.ndarray, source: np.ndarray) -> tuple[float, int]:
+    """RMS displacement of the painted rows ``fixed`` from ``source`` (the others do not
+    move), and how many of them moved."""
     delta = np.linalg.norm(fixed.astype(np.float64) - source, axis=1)
-    rms = float(np.sqrt(np.mean(delta[inside] ** 2))) if inside.any() else 0.0
+    rms = float(np.sqrt(np.mean(delta**2))) if delta.size else 0.0
     return rms, int(np.count_nonzero(delta))
 
 
@@ -524,14 +526,15 @@ class _MeshWindow:
         """Push one frame; yield the kept frames it completes, filtered, in time order."""
         if o.points is not None:
             self.pending[o.time] = o
-        for t, pts, changed in self.window.push(o.time, o.points, o.fill, o.normals):
+        for t, pts, changed in self.window.push(o.time, o.points, o.fill, o.normals, o.rows):
             done = self.pending.pop(t)
             if not changed:  # no fill in the window: the frame as the worker fixed it
                 yield done
                 continue
             fixed = pts.astype(np.float32)
-            rms, moved = _movement(fixed, done.source, done.inside)
-            top = np.linalg.norm(fixed - done.source.astype(np.float64), axis=1).max(initial=0.0)
+            rms, moved = _movement(fixed[done.rows], done.source)
+            top = np.linalg.norm(fixed[done.rows] - done.source.astype(np.float64),
+                                 axis=1).max(initial=0.0)
             yield FrameOutput(o.path, t, fixed, done.n_seeds, float(top), rms, moved)
 
 

@@ -318,5 +318,7 @@ def test_context_frames_are_fixed_only_where_they_are_denoised(noisy_stage, tmp_
     assert out.points is None and out.fill is None and out.normals is None
     (noisy,) = plan_meshes(open_stage(noisy_stage), overrides={"temporal_window": 1})
     (out,) = process_frame(str(noisy_stage), 1002.0, (noisy,), (noisy.path,))
-    assert out.points is None and out.fill.shape == out.normals.shape == (noisy.n_points, 3)
+    rows = out.rows
+    assert 0 < rows.size < noisy.n_points  # the painted rows only
+    assert out.points is None and out.fill.shape == out.normals.shape == (rows.size, 3)
     assert np.abs(out.fill).max() > 0

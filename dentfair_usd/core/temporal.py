@@ -106,7 +106,8 @@ class TemporalWindow:
         self._emit = 0  # index of the next time to be filtered
 
     def push(self, time: float, points: np.ndarray | None, part: np.ndarray | None,
-             normals: np.ndarray | None) -> Iterator[tuple[float, np.ndarray, bool]]:
+             normals: np.ndarray | None, rows: np.ndarray | None = None,
+             ) -> Iterator[tuple[float, np.ndarray, bool]]:
         """Add one frame; yield each kept frame it completes.
 
         Parameters
@@ -115,13 +116,16 @@ class TemporalWindow:
             Must be the next of ``times``.
         points : (N, 3) float, or None for a time that is not kept
             The per-frame fix.
-        part : (N, 3) float, or None for none
+        part : (N, 3) float, or (R, 3) with ``rows``; None for none
             The part of the fix to average.
-        normals : (N, 3) float, or None
+        normals : (N, 3) float, or (R, 3) with ``rows``; or None
             Unit vertex normals of the input, at least where ``part`` is not zero; with them
             at the centre, the other frames' parts are turned by the rotation between their
             normals and these (a frame without a part has none: its neighbours' parts are
             then averaged unturned).
+        rows : (R,) int, optional
+            The rows ``part`` and ``normals`` give (distinct; the others' part is zero), so a
+            frame holds only its painted rows.
 
         Yields
         ------
@@ -130,17 +134,19 @@ class TemporalWindow:
             ``points - part + sum_j w_j R_j part_j`` at that time, with the triangular weights
             ``w_j`` of :func:`window_weights` and ``R_j`` the rotation from sample ``j``'s
             normals to this one's. Where no part of the window moves a row, it is the
-            per-frame fix bit for bit.
+            per-frame fix bit for bit. Where the window has no part at all, the points as
+            pushed.
         changed : bool
             Whether any frame of the window had a part (else ``points`` is the fix as pushed).
         """
         if self._next >= len(self.times) or time != self.times[self._next]:
             expected = self.times[self._next] if self._next < len(self.times) else "none"
             raise ValueError(f"frame {time} pushed out of order (expected {expected})")
-        # The fix as given (the runner's is float32), the part and normals in float32: 12
-        # bytes a vertex a frame for a float32 fix without a part, 36 with one, 2 K + 1 frames.
+        # The fix as given (the runner's is float32), the part and normals in float32 on their
+        # rows: 12 bytes a vertex a frame for a float32 fix, and 24 a painted row with a part.
         self._held.append((self._next, None if points is None else np.asarray(points),
-                           _f32(part), _f32(normals)))
+                           _f32(part), _f32(normals),
+                           None if rows is None else np.asarray(rows, dtype=np.int64)))
         self._next += 1
         yield from self._ready(self._next - 1)
 
@@ -156,23 +162,28 @@ class TemporalWindow:
 
     def _filtered(self, centre: int) -> tuple[np.ndarray, bool]:
         window = [h for h in self._held if abs(h[0] - centre) <= self.k]
-        _, points, own, n0 = next(h for h in window if h[0] == centre)
+        _, points, own, n0, own_rows = next(h for h in window if h[0] == centre)
         if points is None:
             raise ValueError(f"kept frame {self.times[centre]} was pushed without its points")
-        out = np.array(points, dtype=np.float64)
         if all(h[2] is None for h in window):
-            return out, False
+            return points, False
+        out = np.array(points, dtype=np.float64)
+        target = None
+        if n0 is not None:  # the centre's normals on every row (zero where it has none)
+            target = np.zeros(out.shape, dtype=np.float32)
+            target[slice(None) if own_rows is None else own_rows] = n0
         w = window_weights(np.array([h[0] - centre for h in window]), self.k)
         # The change: the average less this frame's own part; exactly 0 where no part moves
         # a row, and for K = 0.
         delta = np.zeros_like(out)
-        for wj, (j, _, part, nj) in zip(w, window, strict=True):
+        for wj, (j, _, part, nj, rows) in zip(w, window, strict=True):
             if part is None:
                 continue
-            turn = j != centre and n0 is not None and nj is not None
-            delta += wj * (rotate_between(part, nj, n0) if turn else part)
+            at = slice(None) if rows is None else rows
+            turn = j != centre and target is not None and nj is not None
+            delta[at] += wj * (rotate_between(part, nj, target[at]) if turn else part)
         if own is not None:
-            delta -= own
+            delta[slice(None) if own_rows is None else own_rows] -= own
         return out + delta, True
 
 

@@ -155,3 +155,19 @@ def test_out_of_order_pushes_and_bad_settings_are_refused():
     win = TemporalWindow([0], [0], 0)
     with pytest.raises(ValueError, match="without its points"):
         list(win.push(0, None, None, None))
+
+
+def test_parts_on_their_rows_give_what_full_parts_give():
+    fixed, part, _ = _shot(frames=7, n=40)
+    rng = np.random.default_rng(3)
+    normals = rng.normal(size=fixed.shape)
+    normals /= np.linalg.norm(normals, axis=2, keepdims=True)
+    rows = np.arange(20)  # where the parts are
+    dense = filter_sequence(fixed, part, normals, 2)
+    win = TemporalWindow(range(7), range(7), 2)
+    got = {}
+    for t in range(7):
+        for i, pts, _ in win.push(t, fixed[t], part[t, rows], normals[t, rows], rows):
+            got[i] = pts
+    assert all(np.allclose(got[i], dense[i], atol=1e-6) for i in range(7))
+    assert all(np.array_equal(got[i][20:], fixed[i][20:]) for i in range(7))

@@ -1440,12 +1440,20 @@ def dentfair_frame(
         solved = converged_fill(p, p_in, free, region, tensors, normals, fill, hold, sigma * h,
                                 surface)
         weight = envelope_weight(e, options.envelope_sweeps)
-        fixed = p_in + weight[:, None] * (normal_part(solved - p_in, solved, sub) + slide)
         if denoised:
+            # The denoising moves along the denoised surface's normals, as on a frame without
+            # seeds, and the fill along its own: the two parts are then each steady where the
+            # noise is baked into the surface (the denoising along the fill's normals turned
+            # with the fill: baked jitter 0.83-13 -> 0.74-5.7 with the temporal window, noisy
+            # residuals +0.000-0.004), and the temporal window averages the second alone.
+            filled = weight[:, None] * normal_part(solved - p, solved, sub)
+            fixed = p_in + weight[:, None] * (normal_part(p - p_in, p, sub) + slide) + filled
             fill_part, fill_normals = np.zeros_like(out), np.zeros_like(out)
             rows = region.vertices[:nr]
-            fill_part[rows] = (weight[:, None] * normal_part(solved - p, solved, sub))[:nr]
+            fill_part[rows] = filled[:nr]
             fill_normals[rows] = input_normals[:nr]
+        else:
+            fixed = p_in + weight[:, None] * normal_part(solved - p_in, solved, sub)
 
     # Step 7: blend the pulled area into the rest.
     fixed = blend(fixed, sub, np.where(free, e, 0.0), options.blend_iterations, nr)

@@ -284,8 +284,10 @@ def plan_mesh(
         options = DentFairOptions.from_kwargs(**(schema | cli))
     except (ValueError, TypeError) as exc:
         raise DentFairInputError(f"bad settings: {exc}", file=file, prim=path) from None
-    orientation = UsdGeom.Mesh(prim).GetOrientationAttr().Get()
     mesh = UsdGeom.Mesh(prim)
+    orientation = mesh.GetOrientationAttr().Get()
+    # The window's context samples stop where the topology stops matching the processed
+    # frames' (a full run could not cross that change either).
     joins = None
     if (mesh.GetFaceVertexCountsAttr().ValueMightBeTimeVarying()
             or mesh.GetFaceVertexIndicesAttr().ValueMightBeTimeVarying()):

@@ -258,3 +258,21 @@ def test_fill_part_and_denoise_decision_on_noisy_and_clean_frames():
                           noisy.n_vertices, DentFairOptions(mode=noisy.mode, iterations=5))
     assert not explicit.denoises(noisy.dented[0], noisy.envelope)
     assert explicit.fix(noisy.dented[0], noisy.envelope).fill is None
+
+
+def test_a_denoised_frame_is_its_seedless_denoising_plus_its_fill():
+    """The fill is the only part that depends on the seeds: what the temporal window leaves
+    each frame (points - fill) is what the frame writes without any seed."""
+    from dentfair_usd.core import cases
+
+    case = cases.make_case("sphere_quad_noisy")
+    kw = dict(mode=case.mode)
+    seeded = DentFairer(case.face_vertex_counts, case.face_vertex_indices, case.n_vertices,
+                        DentFairOptions(**kw))
+    seedless = DentFairer(case.face_vertex_counts, case.face_vertex_indices, case.n_vertices,
+                          DentFairOptions(seed_threshold=1e9, **kw))
+    d = case.dented[3]
+    res, bare = seeded.fix(d, case.envelope), seedless.fix(d, case.envelope)
+    assert res.n_seeds > 0 and bare.n_seeds == 0 and bare.fill is None
+    assert np.abs(res.fill).max() > 0.1 * np.abs(res.points - d).max()
+    assert np.allclose(res.points - res.fill, bare.points, atol=1e-12)

@@ -50,6 +50,7 @@ import numpy as np
 
 from . import synthetic
 from .normals import vertex_normals
+from .temporal import rotate_between
 from .topology import MeshTopology
 
 __all__ = [
@@ -424,12 +425,7 @@ def baked_noise(case: DentCase) -> DentCase:
     a = vertex_normals(case.truth[0], topo)
     dented = np.empty_like(case.dented)
     for t in range(case.n_frames):
-        b = vertex_normals(case.truth[t], topo)
-        w = np.cross(a, b)
-        c = np.einsum("ij,ij->i", a, b)[:, None]
-        wv = np.cross(w, noise)
-        # Rodrigues for the rotation a -> b: v + w x v + w x (w x v) / (1 + a.b)
-        turned = noise + wv + np.cross(w, wv) / np.maximum(1.0 + c, 1e-12)
+        turned = rotate_between(noise, a, vertex_normals(case.truth[t], topo))
         dented[t] = case.clean_dented[t] + turned
     return replace(case, name=case.name + "_baked", dented=dented,
                    description=case.description + " (noise baked into the surface)")

@@ -30,9 +30,9 @@ __all__ = ["rotate_between", "window_weights", "TemporalWindow", "filter_sequenc
 def rotate_between(vectors: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Rotate each row of ``vectors`` by the smallest rotation taking unit ``a`` to unit ``b``.
 
-    Rodrigues' formula with ``w = a x b``: ``v + w x v + w x (w x v) / (1 + a . b)``. Rows
-    where ``a`` and ``b`` are opposite (no unique smallest rotation) or zero come back as
-    they are turned by the formula's limit, which is finite (the denominator is floored).
+    Rodrigues' formula with ``w = a x b``: ``v + w x v + w x (w x v) / (1 + a . b)``. A zero
+    ``a`` or ``b`` leaves its row as it is; opposite ones (no unique smallest rotation) get
+    the formula with its denominator floored, finite.
 
     Parameters
     ----------
@@ -101,7 +101,7 @@ class TemporalWindow:
             raise ValueError("times must be strictly ascending")
         self.keep = set(keep)
         self.k = int(half_width)
-        self._held: deque = deque()  # (index, points, part, normals)
+        self._held: deque = deque()  # (index, points, part, normals, rows)
         self._next = 0  # index of the next time to be pushed
         self._emit = 0  # index of the next time to be filtered
 

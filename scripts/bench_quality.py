@@ -26,7 +26,7 @@ every selected noisy case again with frame 0's noise carried by the surface to e
 (``cases.baked_noise``), as a scan's noise is, instead of drawn anew each frame: the input's
 changes over time are then the dent's alone, and the jitter ratio is measured against them.
 The ``dentfair`` rows go through its temporal window (``--temporal-window K``, default the
-option's; ``core.temporal.filter_sequence``) as ``dentfair fix`` writes them, and where that
+option's; ``core.temporal.filter_results``) as ``dentfair fix`` writes them, and where that
 changed anything (a denoised region) a ``dentfair per frame`` row shows the fix before it;
 ``ms/frame`` includes the window.
 ``ms/frame`` is the wall time of the per-frame call (set-up, done once per mesh, excluded);
@@ -70,7 +70,7 @@ from dentfair_usd.core.fairing import envelope_weight  # noqa: E402
 from dentfair_usd.core.normals import vertex_normals  # noqa: E402
 from dentfair_usd.core.options import DentFairOptions  # noqa: E402
 from dentfair_usd.core.pipeline import DentFairer, FrameResult, remove_dents  # noqa: E402
-from dentfair_usd.core.temporal import filter_sequence  # noqa: E402
+from dentfair_usd.core.temporal import filter_results  # noqa: E402
 from dentfair_usd.core.topology import MeshTopology  # noqa: E402
 
 CORE_METHODS = ("dentfair", "laplacian", "taubin")
@@ -214,12 +214,7 @@ def bench_case(case: case_lib.DentCase, methods: list[str], window: int | None =
                 per_frame = {"method": PER_FRAME, **quality(P, T, D, e, topo),
                              "ms_per_frame": 1e3 * elapsed / len(D)}
                 t0 = time.perf_counter()
-                # As the runner does: no fill and no normals (zeros) where nothing was denoised.
-                parts = np.stack([np.zeros_like(p) if r.fill is None else r.fill
-                                  for r, p in zip(results, P, strict=True)])
-                normals = np.stack([np.zeros_like(p) if r.fill_normals is None
-                                    else r.fill_normals for r, p in zip(results, P, strict=True)])
-                P = filter_sequence(P, parts, normals, window)
+                P = filter_results(results, window)
                 elapsed += time.perf_counter() - t0
                 rows.append(per_frame)
             row.update(quality(P, T, D, e, topo))

@@ -147,6 +147,25 @@ class DentFairer:
         return FrameResult(fixed, n_seeds, float(delta.max()) if delta.size else 0.0, fill,
                            fill_normals)
 
+    def fix_sequence(self, frames: np.ndarray, envelope: np.ndarray) -> np.ndarray:
+        """Remove dents from every frame of a shot held in memory, with the temporal window
+        of ``options.temporal_window`` as ``dentfair fix`` applies it.
+
+        Parameters
+        ----------
+        frames : (F, N, 3) float
+            Consecutive samples of the points.
+        envelope : (N,) float in [0, 1]
+
+        Returns
+        -------
+        (F, N, 3) float64
+        """
+        from .temporal import filter_results
+
+        return filter_results([self.fix(p, envelope) for p in frames],
+                              self.options.temporal_window)
+
     def denoises(self, points: np.ndarray, envelope: np.ndarray) -> bool:
         """Whether :meth:`fix` works this frame's painted region on a denoised copy (only then
         can its result have a ``fill``), at a fraction of the cost of the fix (about 12 ms of

@@ -24,7 +24,8 @@ from collections.abc import Iterator, Sequence
 
 import numpy as np
 
-__all__ = ["rotate_between", "window_weights", "TemporalWindow", "filter_sequence"]
+__all__ = ["rotate_between", "window_weights", "TemporalWindow", "filter_sequence",
+           "filter_results"]
 
 
 def rotate_between(vectors: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -211,5 +212,23 @@ def filter_sequence(points: np.ndarray, parts: np.ndarray, normals: np.ndarray,
     out = np.empty(np.shape(points), dtype=np.float64)
     for t in range(n):
         for i, pts, _ in win.push(t, points[t], parts[t], normals[t]):
+            out[i] = pts
+    return out
+
+
+def filter_results(results: Sequence, half_width: int) -> np.ndarray:
+    """:func:`filter_sequence` over a shot's :class:`~dentfair_usd.core.pipeline.FrameResult`
+    list (anything with ``points``, ``fill`` and ``fill_normals``; a frame without a fill
+    counts as zero).
+
+    Returns
+    -------
+    (F, N, 3) float64
+    """
+    n = len(results)
+    win = TemporalWindow(range(n), range(n), half_width)
+    out = np.empty((n, *np.shape(results[0].points)), dtype=np.float64) if n else np.empty(0)
+    for t, r in enumerate(results):
+        for i, pts, _ in win.push(t, r.points, r.fill, r.fill_normals):
             out[i] = pts
     return out

@@ -276,3 +276,21 @@ def test_a_denoised_frame_is_its_seedless_denoising_plus_its_fill():
     assert res.n_seeds > 0 and bare.n_seeds == 0 and bare.fill is None
     assert np.abs(res.fill).max() > 0.1 * np.abs(res.points - d).max()
     assert np.allclose(res.points - res.fill, bare.points, atol=1e-12)
+
+
+def test_fix_sequence_is_the_per_frame_fix_through_the_temporal_window():
+    from dentfair_usd.core import cases
+    from dentfair_usd.core.temporal import filter_results
+
+    case = cases.baked_noise(cases.make_case("neck_tri_noisy"))
+    frames = case.dented[:5]
+    fairer = DentFairer(case.face_vertex_counts, case.face_vertex_indices, case.n_vertices,
+                        DentFairOptions(mode=case.mode, temporal_window=2))
+    got = fairer.fix_sequence(frames, case.envelope)
+    per_frame = [fairer.fix(d, case.envelope) for d in frames]
+    assert np.array_equal(got, filter_results(per_frame, 2))
+    assert not np.array_equal(got, np.stack([r.points for r in per_frame]))
+    off = DentFairer(case.face_vertex_counts, case.face_vertex_indices, case.n_vertices,
+                     DentFairOptions(mode=case.mode, temporal_window=0))
+    assert np.array_equal(off.fix_sequence(frames, case.envelope),
+                          np.stack([r.points for r in per_frame]))

@@ -3,6 +3,7 @@ import pytest
 
 from dentfair_usd.core.temporal import (
     TemporalWindow,
+    filter_results,
     filter_sequence,
     rotate_between,
     window_weights,
@@ -171,3 +172,16 @@ def test_parts_on_their_rows_give_what_full_parts_give():
             got[i] = pts
     assert all(np.allclose(got[i], dense[i], atol=1e-6) for i in range(7))
     assert all(np.array_equal(got[i][20:], fixed[i][20:]) for i in range(7))
+
+
+def test_filter_results_takes_frame_results_with_or_without_a_fill():
+    from types import SimpleNamespace
+
+    fixed, part, normals = _shot(frames=6)
+    results = [SimpleNamespace(points=fixed[t], fill=None if t == 2 else part[t],
+                               fill_normals=None if t == 2 else normals[t]) for t in range(6)]
+    zero = part.copy()
+    zero[2] = 0.0
+    n = normals.copy()
+    n[2] = 0.0
+    assert np.array_equal(filter_results(results, 2), filter_sequence(fixed, zero, n, 2))

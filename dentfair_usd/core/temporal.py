@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Iterator, Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -192,34 +193,10 @@ def _f32(a: np.ndarray | None) -> np.ndarray | None:
     return None if a is None else np.asarray(a, dtype=np.float32)
 
 
-def filter_sequence(points: np.ndarray, parts: np.ndarray, normals: np.ndarray,
-                    half_width: int) -> np.ndarray:
-    """:class:`TemporalWindow` over a whole shot held in memory (benchmarks, scripts).
-
-    Parameters
-    ----------
-    points, parts, normals : (F, N, 3) float
-        Per frame: the per-frame fix, its part to average (zeros for none), the unit vertex
-        normals of the input.
-    half_width : int >= 0
-
-    Returns
-    -------
-    (F, N, 3) float64
-    """
-    n = len(points)
-    win = TemporalWindow(range(n), range(n), half_width)
-    out = np.empty(np.shape(points), dtype=np.float64)
-    for t in range(n):
-        for i, pts, _ in win.push(t, points[t], parts[t], normals[t]):
-            out[i] = pts
-    return out
-
-
 def filter_results(results: Sequence, half_width: int) -> np.ndarray:
-    """:func:`filter_sequence` over a shot's :class:`~dentfair_usd.core.pipeline.FrameResult`
-    list (anything with ``points``, ``fill`` and ``fill_normals``; a frame without a fill
-    counts as zero).
+    """:class:`TemporalWindow` over a whole shot held in memory: its
+    :class:`~dentfair_usd.core.pipeline.FrameResult` list in time order (anything with
+    ``points``, ``fill`` and ``fill_normals``; a frame without a fill counts as zero).
 
     Returns
     -------
@@ -232,3 +209,28 @@ def filter_results(results: Sequence, half_width: int) -> np.ndarray:
         for i, pts, _ in win.push(t, r.points, r.fill, r.fill_normals):
             out[i] = pts
     return out
+
+
+class _Frame(NamedTuple):
+    points: np.ndarray
+    fill: np.ndarray
+    fill_normals: np.ndarray
+
+
+def filter_sequence(points: np.ndarray, parts: np.ndarray, normals: np.ndarray,
+                    half_width: int) -> np.ndarray:
+    """:func:`filter_results` on arrays.
+
+    Parameters
+    ----------
+    points, parts, normals : (F, N, 3) float
+        Per frame: the per-frame fix, its part to average (zeros for none), the unit vertex
+        normals of the input.
+    half_width : int >= 0
+
+    Returns
+    -------
+    (F, N, 3) float64
+    """
+    return filter_results([_Frame(*f) for f in zip(points, parts, normals, strict=True)],
+                          half_width)

@@ -968,6 +968,15 @@ def dent_zone(
 SIGMA_PER_HALF_MAX = 3.0
 VARYING_BACKGROUND = (0.13, 0.2)
 
+# On a denoised region the direction field's pull toward the principal frame is this fraction
+# of ``curvature_guidance``: the residual noise makes that frame wander from vertex to vertex
+# and from frame to frame. Measured with the temporal window against 1 (the clean cases'):
+# the noisy spheres 0.239/0.233 -> 0.228/0.223, with baked noise 0.307/0.242 -> 0.257/0.218
+# and jitter 2.66/1.79 -> 2.13/1.59; the other noisy cases within 0.005 except wavy_quad
+# 0.336 -> 0.323; the noisy sweep's necks +0.001 on average (none worse by 0.01), its sheets
+# and waves -0.003 (5 better by 0.01-0.05, none worse). 0.5 and 0 were between or worse.
+NOISY_GUIDANCE = 0.25
+
 # The surface's own curvature under a dent (curvature_excess) is averaged over at least
 # BACKGROUND_LENGTH rings, and over BACKGROUND_PER_WIDTH times the dent's half-maximum radius,
 # away from the BACKGROUND_HOLE radii around the dent. On a denoised surface over at least
@@ -1399,7 +1408,8 @@ def dentfair_frame(
     if options.curvature_guidance > 0:
         spread = k1 - k2
         scale = float(np.median(spread[seeds])) or 1.0
-        guide = (options.curvature_guidance * np.minimum(spread / scale, 1.0)
+        pull = options.curvature_guidance * (NOISY_GUIDANCE if denoised else 1.0)
+        guide = (pull * np.minimum(spread / scale, 1.0)
                  * directions_to_field(g1, frames.b1, frames.b2))
     field = relax_directions(frames, field, locked, options.direction_iterations,
                              options.seed_anchor, guide)

@@ -43,7 +43,8 @@ class DentFairOptions:
         neighbours (``inf`` locks them, as the paper does; finite values let noisy seeds agree).
     curvature_guidance : float >= 0
         Pull of the surface's own principal frame on the relaxed direction field, where the
-        principal curvatures differ (0: the paper's pure propagation and relaxation).
+        principal curvatures differ (0: the paper's pure propagation and relaxation). On a
+        denoised region a quarter of it applies (residual noise makes that frame wander).
     anisotropy : float in (0, 1]
         Coupling along the valley relative to across it (1 is isotropic smoothing).
     zone_width : float >= 0

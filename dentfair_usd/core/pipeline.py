@@ -167,9 +167,10 @@ class DentFairer:
                               self.options.temporal_window)
 
     def denoises(self, points: np.ndarray, envelope: np.ndarray) -> bool:
-        """Whether :meth:`fix` works this frame's painted region on a denoised copy (only then
-        can its result have a ``fill``), at a fraction of the cost of the fix (about 12 ms of
-        340 on the speed benchmark's frame)."""
+        """Whether :meth:`fix` may return a ``fill`` for this frame: the converged dentfair
+        path working the painted region on a denoised copy (the explicit sweeps and the
+        baselines never return one), decided at a fraction of the cost of the fix (about
+        12 ms of 340 on the speed benchmark's frame)."""
         n = self.topology.n_vertices
         e = validate_envelope(envelope, n)
         if (self.options.method != "dentfair" or self.options.iterations > 0

@@ -202,7 +202,9 @@ def remove_dents(
     mode : {"dent", "wrinkle", "both"}
     **options
         Any field of :class:`DentFairOptions` (``method``, ``strength``, ...), and
-        ``left_handed`` for meshes with ``orientation = "leftHanded"``.
+        ``left_handed`` for meshes with ``orientation = "leftHanded"``. ``temporal_window``
+        needs neighbouring frames: one frame is fixed on its own (see
+        :meth:`DentFairer.fix_sequence` for a shot).
 
     Returns
     -------

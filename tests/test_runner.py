@@ -245,12 +245,10 @@ def test_local_workers_never_exceed_the_frames_asked_for():
 @pytest.fixture(scope="module")
 def noisy_stage(tmp_path_factory):
     """A noisy neck (noise baked into the surface, 9 frames): every frame is denoised."""
-    from stages import write_case_stage
-
     from dentfair_usd.core import cases
 
     case = cases.baked_noise(cases.make_case("neck_tri_noisy"))
-    return write_case_stage(tmp_path_factory.mktemp("noisy") / "neck.usdc", case, frames=9)
+    return write_mesh_stage(tmp_path_factory.mktemp("noisy") / "neck.usdc", case=case, frames=9)
 
 
 def test_temporal_window_chunks_write_what_one_run_writes(noisy_stage, tmp_path):

@@ -39,9 +39,18 @@ def write_mesh_stage(
     static: bool = False,
     left_handed: bool = False,
     settings: dict | None = None,
+    case=None,  # noqa: ANN001 (a core.cases.DentCase)
 ) -> Path:
-    """Write one dented mesh (time-sampled points) as a stage at ``path``."""
-    dented, counts, indices, env, _ = dented_sheet(frames=frames)
+    """Write one dented mesh (time-sampled points) as a stage at ``path``: the small sheet of
+    :func:`dented_sheet`, or the first ``frames`` of a ``core.cases`` ``case`` (its mode as
+    ``dentfair:mode``)."""
+    if case is None:
+        dented, counts, indices, env, _ = dented_sheet(frames=frames)
+    else:
+        dented, counts, indices = case.dented[:frames], case.face_vertex_counts, \
+            case.face_vertex_indices
+        env = case.envelope.astype(np.float32)
+        settings = {"mode": case.mode, **(settings or {})}
     stage = Usd.Stage.CreateNew(str(path))
     stage.SetStartTimeCode(start)
     stage.SetEndTimeCode(start + frames - 1)
@@ -99,32 +108,5 @@ def write_mesh_stage(
                 if envelope == "sampled_bad" and f == 2:
                     e = e[:-1]  # one frame with the wrong length: found only by the worker
                 pv.Set(Vt.FloatArray.FromNumpy(e), start + f)
-    stage.GetRootLayer().Save()
-    return path
-
-
-def write_case_stage(path: Path, case, frames: int | None = None,  # noqa: ANN001 (a DentCase)
-                     prim: str = "/World/Geo/Body", start: float = 1001.0) -> Path:
-    """Write the dented input of a ``core.cases`` case (its first ``frames``) as a stage."""
-    dented = case.dented[:frames]
-    stage = Usd.Stage.CreateNew(str(path))
-    stage.SetStartTimeCode(start)
-    stage.SetEndTimeCode(start + len(dented) - 1)
-    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
-    UsdGeom.Xform.Define(stage, "/World")
-    mesh = UsdGeom.Mesh.Define(stage, prim)
-    mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(case.face_vertex_counts.astype(np.int32)))
-    mesh.CreateFaceVertexIndicesAttr(
-        Vt.IntArray.FromNumpy(case.face_vertex_indices.astype(np.int32)))
-    mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
-    pa = mesh.CreatePointsAttr()
-    for f, pts in enumerate(dented):
-        pa.Set(Vt.Vec3fArray.FromNumpy(pts.astype(np.float32)), start + f)
-    mesh.GetPrim().ApplyAPI("DentFairAPI")
-    mesh.GetPrim().CreateAttribute("dentfair:mode", Sdf.ValueTypeNames.Token, False,
-                                   Sdf.VariabilityUniform).Set(case.mode)
-    pv = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar(
-        "dentfair:envelope", Sdf.ValueTypeNames.FloatArray, UsdGeom.Tokens.vertex)
-    pv.Set(Vt.FloatArray.FromNumpy(case.envelope.astype(np.float32)))
     stage.GetRootLayer().Save()
     return path

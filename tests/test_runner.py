@@ -298,13 +298,16 @@ def test_temporal_window_averages_the_noisy_fill_and_reports_the_written_correct
 def test_temporal_window_leaves_a_clean_mesh_as_each_frame_fixes_it(tmp_path):
     """No fill is averaged where nothing is denoised: the same bytes, and a chunk's context
     samples are tested for noise but not fixed."""
-    src = write_mesh_stage(tmp_path / "shot.usda", frames=6)
+    from dentfair_usd.core import cases
+
+    src = write_mesh_stage(tmp_path / "neck.usdc", case=cases.make_case("neck_tri"), frames=6)
     plain = run_fix(FixRequest(input=str(src), output=str(tmp_path / "a.usdc"),
-                               overrides={"temporal_window": 0, "method": "dentfair"}))
+                               overrides={"temporal_window": 0}))
     win = run_fix(FixRequest(input=str(src), output=str(tmp_path / "b.usdc"),
                              frames=[1003.0], overrides={"temporal_window": 2}))
+    assert plain.stats[PRIM][2]["n_seeds"] > 0 and plain.stats[PRIM][2]["max_correction"] > 0
     assert _samples(tmp_path / "b.usdc")[1003.0] == _samples(tmp_path / "a.usdc")[1003.0]
-    assert win.stats[PRIM][0]["max_correction"] == plain.stats[PRIM][2]["max_correction"]
+    assert win.stats[PRIM][0] == plain.stats[PRIM][2]
 
 
 def test_context_frames_are_fixed_only_where_they_are_denoised(noisy_stage, tmp_path):

@@ -207,12 +207,13 @@ def process_frame(input_path: str, t: float | None, plans: Sequence[Any],
             continue
         res = fairer.fix(pts, env)
         fixed = res.points.astype(np.float32)
+        painted = pts[rows]
         window = {}
         if plan.options.temporal_window > 0:
             window = dict(fill=_rows_f32(res.fill, rows),
                           normals=_rows_f32(res.fill_normals, rows),
-                          source=pts[rows].astype(np.float32), rows=rows)
-        rms, moved = _movement(fixed[rows], pts[rows])
+                          source=painted.astype(np.float32), rows=rows)
+        _, rms, moved = _movement(fixed[rows], painted)
         out.append(FrameOutput(plan.path, t, fixed, int(res.n_seeds), float(res.max_correction),
                                rms, moved, **window))
     return out
@@ -222,12 +223,12 @@ def _rows_f32(a: np.ndarray | None, rows: np.ndarray) -> np.ndarray | None:
     return None if a is None else a[rows].astype(np.float32)
 
 
-def _movement(fixed: np.ndarray, source: np.ndarray) -> tuple[float, int]:
-    """RMS displacement of the painted rows ``fixed`` from ``source`` (the others do not
-    move), and how many of them moved."""
+def _movement(fixed: np.ndarray, source: np.ndarray) -> tuple[float, float, int]:
+    """Largest and RMS displacement of the painted rows ``fixed`` from ``source`` (the others
+    do not move), and how many of them moved."""
     delta = np.linalg.norm(fixed.astype(np.float64) - source, axis=1)
     rms = float(np.sqrt(np.mean(delta**2))) if delta.size else 0.0
-    return rms, int(np.count_nonzero(delta))
+    return float(delta.max(initial=0.0)), rms, int(np.count_nonzero(delta))
 
 
 # --- executors --------------------------------------------------------------------------------
@@ -484,7 +485,7 @@ def _fix(req: FixRequest, pool: _LocalPool | None, progress: ProgressFn | None,
     ]
     stats: dict[str, list[dict[str, Any]]] = {p.path: [] for p in plans}
     settings = _settings_record(plans)
-    written = sorted({t for p in plans for t in p.times}, key=lambda t: (t is not None, t or 0.0))
+    written = [t for t in times if any(t in p.times for p in by_time[t])]  # in that order
     all_times = [t for t in written if t is not None]
     windows = {p.path: _MeshWindow(p) for p in plans if p.options.temporal_window > 0}
     with OverrideWriter(output, stage.GetRootLayer(), [p.path for p in plans],
@@ -532,10 +533,8 @@ class _MeshWindow:
                 yield done
                 continue
             fixed = pts.astype(np.float32)
-            rms, moved = _movement(fixed[done.rows], done.source)
-            top = np.linalg.norm(fixed[done.rows] - done.source.astype(np.float64),
-                                 axis=1).max(initial=0.0)
-            yield FrameOutput(o.path, t, fixed, done.n_seeds, float(top), rms, moved)
+            top, rms, moved = _movement(fixed[done.rows], done.source)
+            yield FrameOutput(o.path, t, fixed, done.n_seeds, top, rms, moved)
 
 
 def _layer_record(input_path: str, times: list[float], settings: dict,

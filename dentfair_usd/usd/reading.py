@@ -200,6 +200,17 @@ def read_envelope(prim: Usd.Prim, t: float | None, n_points: int, file: str) -> 
     return env
 
 
+def _topology_varies(mesh: UsdGeom.Mesh) -> bool:
+    """Whether the mesh's face counts or indices might change over time."""
+    return bool(mesh.GetFaceVertexCountsAttr().ValueMightBeTimeVarying()
+                or mesh.GetFaceVertexIndicesAttr().ValueMightBeTimeVarying())
+
+
+def _same_topology(prim: Usd.Prim, t: float | None, ref: tuple[np.ndarray, np.ndarray]) -> bool:
+    """Whether the topology at ``t`` is ``ref`` (counts, indices)."""
+    return all(np.array_equal(a, b) for a, b in zip(read_topology(prim, t), ref, strict=True))
+
+
 def _check_topology(prim: Usd.Prim, times: list[float | None], file: str) -> tuple[int, int]:
     """Topology must not vary over ``times``; returns ``(n_points, n_faces)``."""
     mesh = UsdGeom.Mesh(prim)
@@ -212,12 +223,9 @@ def _check_topology(prim: Usd.Prim, times: list[float | None], file: str) -> tup
             "faceVertexCounts and faceVertexIndices disagree (or a face has < 3 vertices)",
             file=file, prim=path, frame=_fr(times[0]),
         )
-    varying = (mesh.GetFaceVertexCountsAttr().ValueMightBeTimeVarying()
-               or mesh.GetFaceVertexIndicesAttr().ValueMightBeTimeVarying())
-    if varying:
+    if _topology_varies(mesh):
         for t in times[1:]:
-            c, i = read_topology(prim, t)
-            if not (np.array_equal(c, counts) and np.array_equal(i, indices)):
+            if not _same_topology(prim, t, (counts, indices)):
                 raise DentFairInputError(
                     "topology (faceVertexCounts/faceVertexIndices) changes between frames "
                     f"{_fmt(times[0])} and {_fmt(t)}; it must stay constant over the processed "
@@ -289,13 +297,11 @@ def plan_mesh(
     # The window's context samples stop where the topology stops matching the processed
     # frames' (a full run could not cross that change either).
     joins = None
-    if (mesh.GetFaceVertexCountsAttr().ValueMightBeTimeVarying()
-            or mesh.GetFaceVertexIndicesAttr().ValueMightBeTimeVarying()):
+    if _topology_varies(mesh):
         first = read_topology(prim, times[0])
 
         def joins(t: float) -> bool:
-            return all(np.array_equal(a, b) for a, b in zip(read_topology(prim, t), first,
-                                                            strict=True))
+            return _same_topology(prim, t, first)
     context = context_samples(list(samples), times, options.temporal_window, joins)
     return MeshPlan(
         path=path,

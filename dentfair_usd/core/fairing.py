@@ -17,7 +17,6 @@ from collections import OrderedDict
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 from scipy.sparse.csgraph import connected_components
 
 from .curvature import fast_curvature, principal_curvatures
@@ -28,6 +27,7 @@ from .directions import (
     propagate_directions,
     relax_directions,
 )
+from .linalg import factor_spd
 from .normals import vertex_normals
 from .options import DentFairOptions
 from .seeds import (
@@ -45,7 +45,6 @@ __all__ = [
     "RegionCache",
     "anisotropic_weights",
     "anisotropic_operator",
-    "factor_spd",
     "solve_fairing",
     "curvature_fill",
     "converged_fill",
@@ -309,27 +308,6 @@ def fem_pattern(triangles: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray, 
     indptr = np.zeros(m + 1, dtype=np.int64)
     np.add.at(indptr, r + 1, 1)
     return np.cumsum(indptr), c.astype(np.int64), slot.astype(np.int64)
-
-
-def factor_spd(matrix: sp.spmatrix) -> spla.SuperLU:
-    """Sparse LU of a symmetric positive definite matrix, without pivoting.
-
-    SuperLU in symmetric mode: minimum degree on ``A + A^T`` and the diagonal as pivots (an SPD
-    matrix needs no pivoting). Measured on the speed benchmark's 7.9k-vertex zone (best of 3,
-    three runs): the order-2 system factors in 37-65 ms against 57-101 ms with MMD on
-    ``A^T A`` and partial pivoting (the previous choice), with 16 % less fill; COLAMD is 2-5x
-    slower.
-
-    Parameters
-    ----------
-    matrix : (U, U) sparse, symmetric positive definite
-
-    Returns
-    -------
-    scipy.sparse.linalg.SuperLU
-    """
-    return spla.splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                     options={"SymmetricMode": True})
 
 
 def solve_fairing(

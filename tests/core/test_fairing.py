@@ -16,12 +16,12 @@ from dentfair_usd.core.fairing import (
     diffusion_tensors,
     evenly_curved,
     explicit_fairing,
-    factor_spd,
     fem_triangles,
     half_max_radius,
     solve_fairing,
     zone_hold,
 )
+from dentfair_usd.core.linalg import factor_spd
 from dentfair_usd.core.normals import vertex_normals
 from dentfair_usd.core.pipeline import remove_dents
 from dentfair_usd.core.topology import MeshTopology, graph_rings

@@ -1,0 +1,119 @@
+"""Sparse symmetric positive definite solves: the fairing systems' factorizations.
+
+The fairing's systems change every frame (their values with the points, their pattern with
+the zone), so nothing here is cached: each call orders and factors afresh. Two factorizations,
+chosen by the matrix's shape after a reverse Cuthill-McKee ordering:
+
+- a dense banded Cholesky (LAPACK ``pbtrf`` through :func:`scipy.linalg.cholesky_banded`)
+  where the ordered bandwidth is narrow for the size, as on a dent's zone, a band or patch
+  much longer than wide: blocked dense kernels beat a supernodal sparse code there;
+- SuperLU in symmetric mode otherwise (a wide, roughly square patch), whose minimum-degree
+  ordering fills in less.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+__all__ = ["BandedCholesky", "banded_cholesky", "factor_spd"]
+
+# A banded factorization costs about ``n bw^2`` against about ``n^1.5`` for a 2-D pattern's
+# nested ordering; measured on order-2 fairing systems of 0.9k-20k unknowns (grids of aspect
+# 1:1 to 16:1, periodic bands, the quality cases' and the speed benchmark's zones), the banded
+# one was faster wherever bw^2 < ~1600 sqrt(n) (speed zone: bw 184, n 9.6k, 33 ms against
+# 55 ms; a 100 x 100 patch: bw 396, 83 ms against 92 ms; 141 x 141: 302 ms against 240 ms).
+BANDED_LIMIT = 1500.0
+# The band is stored dense, (bw + 1) n float64: cap it, whatever the speed.
+BANDED_MAX_BYTES = 256 * 2**20
+
+
+class BandedCholesky:
+    """``A = P^T L L^T P`` with ``L`` banded: the factorization :func:`banded_cholesky` makes.
+
+    Parameters
+    ----------
+    factor : (bw + 1, n) float64
+        ``L`` in LAPACK's lower banded storage.
+    perm : (n,) int
+        The ordering: row ``k`` of the banded system is row ``perm[k]`` of ``A``.
+    """
+
+    def __init__(self, factor: np.ndarray, perm: np.ndarray) -> None:
+        self.factor, self.perm = factor, perm
+        self.shape = (perm.size, perm.size)
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        """``A^-1 rhs`` for ``rhs`` of shape (n,) or (n, k); float64, same shape."""
+        x = np.empty(np.shape(rhs), dtype=np.float64)
+        x[self.perm] = sla.cho_solve_banded((self.factor, True), np.asarray(rhs)[self.perm],
+                                            check_finite=False)
+        return x
+
+
+def _ordered_band(matrix: sp.csr_matrix) -> tuple[np.ndarray, sp.coo_matrix, int]:
+    """The reverse Cuthill-McKee ordering, the lower triangle reordered, and its bandwidth."""
+    perm = reverse_cuthill_mckee(matrix, symmetric_mode=True)
+    lower = sp.tril(matrix[perm][:, perm], format="coo")
+    return perm, lower, int((lower.row - lower.col).max(initial=0))
+
+
+def banded_cholesky(matrix: sp.spmatrix) -> BandedCholesky:
+    """Cholesky factorization of a sparse SPD matrix in a bandwidth-reducing order.
+
+    Parameters
+    ----------
+    matrix : (n, n) sparse, symmetric positive definite (only its lower triangle is read)
+
+    Returns
+    -------
+    BandedCholesky
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        If the matrix is not positive definite.
+    """
+    perm, lower, bw = _ordered_band(sp.csr_matrix(matrix))
+    return _factor_band(perm, lower, bw)
+
+
+def _factor_band(perm: np.ndarray, lower: sp.coo_matrix, bw: int) -> BandedCholesky:
+    band = np.zeros((bw + 1, perm.size))
+    band[lower.row - lower.col, lower.col] = lower.data  # LAPACK: band[i - j, j] = a[i, j]
+    return BandedCholesky(sla.cholesky_banded(band, lower=True, check_finite=False), perm)
+
+
+def factor_spd(matrix: sp.spmatrix) -> BandedCholesky | spla.SuperLU:
+    """Factor a sparse symmetric positive definite matrix, by the cheaper method for its shape.
+
+    A banded Cholesky where the reverse Cuthill-McKee bandwidth ``bw`` is below
+    ``sqrt(BANDED_LIMIT) n^(1/4)`` (and the band fits in ``BANDED_MAX_BYTES``); otherwise
+    SuperLU in symmetric mode: minimum degree on ``A + A^T`` and the diagonal as pivots (an SPD
+    matrix needs no pivoting; on the speed benchmark's zone that factors in 37-65 ms against
+    57-101 ms with MMD on ``A^T A`` and partial pivoting, and COLAMD is 2-5x slower). A matrix
+    the banded Cholesky finds not positive definite (rounding, on a nearly singular system)
+    goes to SuperLU too.
+
+    Parameters
+    ----------
+    matrix : (n, n) sparse, symmetric positive definite
+
+    Returns
+    -------
+    BandedCholesky or scipy.sparse.linalg.SuperLU
+        Either has ``solve(rhs)`` for ``rhs`` of shape (n,) or (n, k).
+    """
+    csr = sp.csr_matrix(matrix)
+    n = csr.shape[0]
+    perm, lower, bw = _ordered_band(csr)
+    if bw * bw <= BANDED_LIMIT * np.sqrt(n) and (bw + 1) * n * 8 <= BANDED_MAX_BYTES:
+        try:
+            return _factor_band(perm, lower, bw)
+        except np.linalg.LinAlgError:
+            pass
+    return spla.splu(csr.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                     options={"SymmetricMode": True})

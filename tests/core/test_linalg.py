@@ -1,0 +1,67 @@
+import numpy as np
+import pytest
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from dentfair_usd.core.linalg import BandedCholesky, banded_cholesky, factor_spd
+
+
+def _grid_bilaplacian(w: int, h: int, periodic: bool = False) -> sp.csr_matrix:
+    """``L^2 + 1e-3 I`` for a 9-point Laplacian of a ``w x h`` grid (a quad mesh's FEM pattern,
+    diagonals included; SPD, like an order-2 fairing system), its rows shuffled so the
+    ordering has work to do."""
+    def lap(n: int, wrap: bool) -> sp.lil_matrix:
+        m = sp.diags([-1.0, 2.0, -1.0], [-1, 0, 1], shape=(n, n)).tolil()
+        if wrap:
+            m[0, n - 1] = m[n - 1, 0] = -1.0
+        return m
+    lap2 = sp.kron(lap(w, periodic), sp.eye(h)) + sp.kron(sp.eye(w), lap(h, False))
+    diag = sp.kron(abs(lap(w, periodic)) - 2 * sp.eye(w), abs(lap(h, False)) - 2 * sp.eye(h))
+    lap2 = lap2 + 0.2 * (sp.diags(np.asarray(diag.sum(axis=1)).ravel()) - diag)
+    a = (lap2 @ lap2 + 1e-3 * sp.eye(w * h)).tocsr()
+    shuffle = np.random.default_rng(1).permutation(w * h)
+    return a[shuffle][:, shuffle].tocsr()
+
+
+def _dense_solve(a: sp.spmatrix, b: np.ndarray) -> np.ndarray:
+    return np.linalg.solve(a.toarray(), b)
+
+
+@pytest.mark.parametrize("rhs_shape", [(), (3,)])
+def test_banded_cholesky_solves_like_a_dense_solve(rhs_shape):
+    a = _grid_bilaplacian(30, 8, periodic=True)
+    b = np.random.default_rng(0).normal(size=(a.shape[0], *rhs_shape))
+    f = banded_cholesky(a)
+    assert f.factor.shape[0] - 1 < 70  # the ordering found the band (shuffled: ~240 wide)
+    x = f.solve(b)
+    assert x.shape == b.shape
+    np.testing.assert_allclose(x, _dense_solve(a, b), rtol=1e-9, atol=1e-12 * np.abs(x).max())
+
+
+def test_banded_cholesky_rejects_an_indefinite_matrix():
+    with pytest.raises(np.linalg.LinAlgError):
+        banded_cholesky(sp.diags([1.0, -1.0, 2.0]))
+
+
+@pytest.mark.parametrize(("w", "h", "banded"), [(400, 12, True), (110, 110, False)])
+def test_factor_spd_bands_a_long_strip_and_not_a_square_patch(w, h, banded):
+    # Strip: bw ~ 4 h = 48, 48^2 < 1500 sqrt(4800). Patch: bw ~ 4 w = 440 > 1500 sqrt(12100).
+    a = _grid_bilaplacian(w, h)
+    f = factor_spd(a)
+    assert isinstance(f, BandedCholesky) == banded
+    assert isinstance(f, spla.SuperLU) != banded
+    b = np.random.default_rng(2).normal(size=(a.shape[0], 3))
+    x = f.solve(b)
+    np.testing.assert_allclose(x, spla.spsolve(a.tocsc(), b), rtol=1e-8,
+                               atol=1e-11 * np.abs(x).max())
+
+
+def test_factor_spd_falls_back_to_superlu_where_the_band_is_not_positive_definite():
+    # Narrow enough to be banded, but indefinite: SuperLU still solves it without pivoting
+    # (its diagonal is nonzero).
+    a = sp.diags([np.r_[np.ones(50), -np.ones(50)], np.full(99, 0.1), np.full(99, 0.1)],
+                 [0, -1, 1], format="csr")
+    f = factor_spd(a)
+    assert isinstance(f, spla.SuperLU)
+    b = np.arange(100.0)
+    np.testing.assert_allclose(f.solve(b), _dense_solve(a, b), rtol=1e-9)

@@ -305,15 +305,17 @@ def _quadric_2x2(
     m = vertices.size
     sel = ring_matrix(topo, rings)[vertices]
     per = np.diff(sel.indptr)  # samples per vertex, grouped by owner in row order
-    # Local coordinates of every sample; np.repeat of the owner's rows beats a gather.
-    frame = np.stack([b1, b2, normals[vertices]], axis=1)  # rows b1, b2, n
-    d = points[sel.indices] - np.repeat(points[vertices], per, axis=0)
-    x, y, z = np.einsum("skc,sc->ks", np.repeat(frame, per, axis=0), d)
+    # Local coordinates of every sample; np.repeat of the owner's rows beats a gather, and
+    # three repeated frame components per axis beat one (S, 3, 3) einsum (8 against 11 ms on
+    # the speed benchmark's 240k samples).
+    d = (points[sel.indices] - np.repeat(points[vertices], per, axis=0)).T
+    x, y, z = (d[0] * np.repeat(axis[:, 0], per) + d[1] * np.repeat(axis[:, 1], per)
+               + d[2] * np.repeat(axis[:, 2], per) for axis in (b1, b2, normals[vertices]))
     # Normal equations from moments: basis (x^2, xy, y^2, x, y, 1) needs the 15 moments
     # sum x^a y^b (a + b <= 4) and the 6 sums z x^a y^b (a + b <= 2). The 20 sample columns
     # are rows of one array so a single reduceat sums them per owner (~9x faster than 20
     # bincounts); the patch scale rho is divided out of the sums, not out of every sample.
-    col = np.empty((20, d.shape[0]))
+    col = np.empty((20, d.shape[1]))
     x2 = np.multiply(x, x, out=col[9])
     xy = np.multiply(x, y, out=col[10])
     y2 = np.multiply(y, y, out=col[11])

@@ -260,8 +260,9 @@ class FaceGradients:
         ok = area2 > 0
         nh = np.divide(nrm, area2[:, None], out=np.zeros_like(nrm), where=ok[:, None])
         # grad(phi_k) = (n x e_k) / (2A), e_k the edge opposite vertex k.
-        self._rot = np.stack([np.cross(nh, c - b), np.cross(nh, a - c), np.cross(nh, b - a)],
-                             axis=1)
+        # (3 hat functions, 3 components, T): component arrays for the assembly.
+        self._rot_t = np.stack([np.cross(nh, c - b), np.cross(nh, a - c), np.cross(nh, b - a)]
+                               ).transpose(0, 2, 1)
         self._coef = np.divide(tri_weights, 2.0 * area2, out=np.zeros_like(area2), where=ok)
         self._triangles = triangles
         self._pattern = fem_pattern(triangles, m) if pattern is None else pattern
@@ -269,14 +270,24 @@ class FaceGradients:
         self.mass = _lumped_mass(triangles, tri_weights, area2, m)
 
     def stiffness(self, tensors: np.ndarray) -> sp.csr_matrix:
-        """(M, M) CSR stiffness of the (M, 3, 3) vertex ``tensors``."""
-        tris, rot = self._triangles, self._rot
+        """(M, M) CSR stiffness of the (M, 3, 3) symmetric vertex ``tensors``."""
+        tris = self._triangles
         indptr, indices, slot = self._pattern
         # The mean vertex tensor; no projection on the face plane is needed because the
         # gradients lie in that plane.
-        d = tensors[tris[:, 0]] + tensors[tris[:, 1]] + tensors[tris[:, 2]]
-        local = (self._coef / 3.0)[:, None, None] * np.einsum("tki,tij,tlj->tkl", rot, d, rot,
-                                                              optimize=True)
+        d = (tensors[tris[:, 0]] + tensors[tris[:, 1]] + tensors[tris[:, 2]]).transpose(1, 2, 0)
+        # local[a, b] = g_a . D g_b per face, component arrays over faces: the 6 entries of a
+        # symmetric 3 x 3 from 3 matrix-vector products (the (T, 3, 3) einsum took twice as
+        # long on the speed benchmark's 44k faces).
+        g = self._rot_t
+        dg = [[d[i, 0] * g[b, 0] + d[i, 1] * g[b, 1] + d[i, 2] * g[b, 2] for i in range(3)]
+              for b in range(3)]
+        local = np.empty((len(tris), 3, 3))
+        scale = self._coef / 3.0
+        for a in range(3):
+            for b in range(a, 3):
+                local[:, a, b] = local[:, b, a] = scale * (
+                    g[a, 0] * dg[b][0] + g[a, 1] * dg[b][1] + g[a, 2] * dg[b][2])
         data = np.bincount(slot, weights=local.ravel(), minlength=indices.size)
         return sp.csr_matrix((data, indices, indptr), shape=(self._m, self._m))
 

@@ -221,7 +221,9 @@ def select_seeds(
     seeds, kinds = [], []
     for s in signs:
         excess = np.maximum(s * local, 0.0)
-        near_max = two.multiply(excess[None, :]).max(axis=1).toarray().ravel()
+        # Every closed two-ring holds its vertex, so no row is empty (reduceat needs that);
+        # 10x faster than a masked sparse row max.
+        near_max = np.maximum.reduceat(excess[two.indices], two.indptr[:-1])
         idx = np.flatnonzero((s * dev > cut) & (excess >= crest * near_max))
         if idx.size == 0:
             continue

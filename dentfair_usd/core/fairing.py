@@ -1096,8 +1096,13 @@ def _mask(index: np.ndarray, n: int) -> np.ndarray:
 
 
 def _dilate(values: np.ndarray, adjacency: sp.csr_matrix, keep: np.ndarray) -> np.ndarray:
-    """Max over each vertex and its neighbours (a continuous dilation), zero outside ``keep``."""
-    nb = adjacency.multiply(values[None, :]).tocsr().max(axis=1).toarray().ravel()
+    """Max over each vertex and its neighbours (a continuous dilation), zero outside ``keep``.
+
+    ``values`` >= 0; ``adjacency`` a 0/1 CSR pattern (its rows are read, not its values).
+    """
+    starts, has = adjacency.indptr[:-1], np.diff(adjacency.indptr) > 0
+    nb = np.zeros(len(values))
+    nb[has] = np.maximum.reduceat(values[adjacency.indices], starts[has])
     return np.where(keep, np.maximum(values, nb), 0.0)
 
 

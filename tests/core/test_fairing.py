@@ -6,6 +6,7 @@ from dentfair_usd.core import synthetic
 from dentfair_usd.core.fairing import (
     FaceGradients,
     Region,
+    _dilate,
     anisotropic_operator,
     anisotropic_stiffness,
     anisotropic_weights,
@@ -825,3 +826,14 @@ def test_auto_keeps_the_triharmonic_fill_only_when_clearly_more_even(monkeypatch
                DentFairOptions(mode=case.mode)).fix(case.dented[8], case.envelope)
     assert set(fills) == {"anisotropic", "isotropic", "triharmonic"}
     np.testing.assert_array_equal(kept_fill[0], fills[kept])
+
+
+def test_dilate_takes_the_neighbourhood_maximum_and_skips_isolated_vertices():
+    # A path 0-1-2-3 and isolated vertices 4 and 5 (empty rows, the last one at the end).
+    adj = sp.csr_matrix((np.ones(6), ([0, 1, 1, 2, 2, 3], [1, 0, 2, 1, 3, 2])), shape=(6, 6))
+    values = np.array([0.0, 0.2, 0.9, 0.0, 0.5, 0.3])
+    keep = np.array([True, True, True, False, True, True])
+    dense = adj.toarray()
+    expected = [max(values[i], *(values[dense[i] > 0]), 0.0) if keep[i] else 0.0
+                for i in range(6)]
+    np.testing.assert_array_equal(_dilate(values, adj, keep), expected)

@@ -331,10 +331,16 @@ def _quadric_2x2(
     rho = np.sqrt((sums[:, 9] + sums[:, 11]) / np.maximum(cnt, 1))
     rho = np.where(rho > 0, rho, 1.0)  # all samples coincide: any scale, the fit is flat
     # Dimensionless moments (x, y, z over rho): the ridge below means the same everywhere.
+    # Powers rho^-1..rho^-4 by products, gathered per column (a power per entry cost 3 ms).
+    inv = np.empty((m, 5))
+    inv[:, 0] = 1.0
+    inv[:, 1] = 1.0 / rho
+    for k in range(2, 5):
+        inv[:, k] = inv[:, k - 1] * inv[:, 1]
     mom = np.empty((m, 21))
-    mom[:, :14] = sums[:, :14] / rho[:, None] ** _XY_DEGREE
+    mom[:, :14] = sums[:, :14] * inv[:, _XY_DEGREE]
     mom[:, 14] = cnt
-    mom[:, 15:] = sums[:, 14:] / rho[:, None] ** _Z_DEGREE
+    mom[:, 15:] = sums[:, 14:] * inv[:, _Z_DEGREE]
     (x4, x3y, x2y2, xy3, y4, x3, x2y, xy2, y3, mx2, mxy, my2, mx, my, m0) = mom[:, :15].T
     ata = np.stack(
         [x4, x3y, x2y2, x3, x2y, mx2,

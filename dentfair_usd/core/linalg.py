@@ -9,15 +9,23 @@ chosen by the matrix's shape after a reverse Cuthill-McKee ordering:
   much longer than wide: blocked dense kernels beat a supernodal sparse code there;
 - SuperLU in symmetric mode otherwise (a wide, roughly square patch), whose minimum-degree
   ordering fills in less.
+
+The banded kernels run on one BLAS thread: OpenBLAS's threaded ones round differently with
+the thread count, and the output must not depend on it (on the speed benchmark, a 2-worker
+run whose parent factored on two threads and whose child on one was not bit-identical to a
+1-worker run).
 """
 
 from __future__ import annotations
+
+from functools import cache
 
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.sparse.csgraph import reverse_cuthill_mckee
+from threadpoolctl import ThreadpoolController
 
 __all__ = ["BandedCholesky", "banded_cholesky", "factor_spd"]
 
@@ -29,6 +37,13 @@ __all__ = ["BandedCholesky", "banded_cholesky", "factor_spd"]
 BANDED_LIMIT = 1500.0
 # The band is stored dense, (bw + 1) n float64: cap it, whatever the speed.
 BANDED_MAX_BYTES = 256 * 2**20
+
+
+@cache
+def _blas() -> ThreadpoolController:
+    """The process's BLAS libraries (scipy's LAPACK among them), found once (about 1 ms);
+    limiting them for one call through it then costs about 20 us."""
+    return ThreadpoolController()
 
 
 class BandedCholesky:
@@ -49,8 +64,9 @@ class BandedCholesky:
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """``A^-1 rhs`` for ``rhs`` of shape (n,) or (n, k); float64, same shape."""
         x = np.empty(np.shape(rhs), dtype=np.float64)
-        x[self.perm] = sla.cho_solve_banded((self.factor, True), np.asarray(rhs)[self.perm],
-                                            check_finite=False)
+        with _blas().limit(limits=1, user_api="blas"):
+            x[self.perm] = sla.cho_solve_banded((self.factor, True), np.asarray(rhs)[self.perm],
+                                                check_finite=False)
         return x
 
 
@@ -84,7 +100,9 @@ def banded_cholesky(matrix: sp.spmatrix) -> BandedCholesky:
 def _factor_band(perm: np.ndarray, lower: sp.coo_matrix, bw: int) -> BandedCholesky:
     band = np.zeros((bw + 1, perm.size))
     band[lower.row - lower.col, lower.col] = lower.data  # LAPACK: band[i - j, j] = a[i, j]
-    return BandedCholesky(sla.cholesky_banded(band, lower=True, check_finite=False), perm)
+    with _blas().limit(limits=1, user_api="blas"):
+        factor = sla.cholesky_banded(band, lower=True, check_finite=False)
+    return BandedCholesky(factor, perm)
 
 
 def factor_spd(matrix: sp.spmatrix) -> BandedCholesky | spla.SuperLU:

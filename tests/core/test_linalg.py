@@ -65,3 +65,19 @@ def test_factor_spd_falls_back_to_superlu_where_the_band_is_not_positive_definit
     assert isinstance(f, spla.SuperLU)
     b = np.arange(100.0)
     np.testing.assert_allclose(f.solve(b), _dense_solve(a, b), rtol=1e-9)
+
+
+def test_banded_solves_do_not_depend_on_the_callers_blas_threads():
+    # On this size OpenBLAS's threaded band factorization rounds differently on two threads
+    # than on one; the output must not depend on the worker count (children have one).
+    from threadpoolctl import threadpool_limits
+
+    a = _grid_bilaplacian(200, 12, periodic=True)
+    b = np.random.default_rng(3).normal(size=(a.shape[0], 3))
+    solutions = []
+    for threads in (1, 2):
+        with threadpool_limits(threads, user_api="blas"):
+            f = factor_spd(a)
+            assert isinstance(f, BandedCholesky)
+            solutions.append(f.solve(b))
+    np.testing.assert_array_equal(solutions[0], solutions[1])

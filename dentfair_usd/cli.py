@@ -101,7 +101,7 @@ class _Progress:
 
 def _run(fn: Callable[[], Any]) -> Any:
     """Map errors to exit codes: input error -> 2, anything else -> 1."""
-    from .usd.errors import DentFairInputError
+    from .errors import DentFairInputError
 
     try:
         return fn()

@@ -440,7 +440,7 @@ def run_fix(req: FixRequest, progress: ProgressFn | None = None) -> FixSummary:
     -------
     FixSummary
     """
-    from .usd.errors import DentFairInputError
+    from .errors import DentFairInputError  # not .usd: pxr loads after the workers start
 
     t0 = time.perf_counter()
     if req.workers < 1:

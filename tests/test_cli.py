@@ -238,3 +238,14 @@ def test_report(tmp_path):
     for a, b in zip(rows, rows2, strict=True):
         assert b["n_seeds"] == a["n_seeds"] and b["moved"] == a["moved"]
         assert abs(b["max_correction"] - a["max_correction"]) < 1e-5
+
+
+def test_the_command_line_starts_without_scipy_or_pxr():
+    # Workers start before the parent loads the heavy modules (their start-up overlaps), and
+    # `dentfair --help` stays quick: importing the CLI and the top-level names must not pull
+    # in scipy or pxr; the geometry names load on first use.
+    code = ("import sys, dentfair_usd, dentfair_usd.cli, dentfair_usd.errors; "
+            "heavy = [m for m in ('scipy', 'pxr') if m in sys.modules]; "
+            "assert not heavy, heavy; "
+            "from dentfair_usd import remove_dents; assert 'scipy' in sys.modules")
+    subprocess.run([sys.executable, "-c", code], check=True)

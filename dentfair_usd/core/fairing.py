@@ -35,6 +35,7 @@ from .seeds import (
     UmbrellaGraph,
     curvature_background,
     graph_average,
+    seed_confidence,
     select_seeds,
 )
 from .smoothing import taubin_smooth, umbrella_operator
@@ -781,6 +782,18 @@ def normal_part(correction: np.ndarray, surface: np.ndarray, topo: MeshTopology)
 NOISE_THRESHOLD = 0.05
 DENOISE_ITERATIONS = 30
 NOISY_MIN_COMPONENT = 12
+# Soft seeds: where a denoised frame has no group of NOISY_MIN_COMPONENT seeds, groups down to
+# NOISY_SOFT_COMPONENT are taken and the fill is scaled by their confidence (0.2-0.8 for 8-11
+# vertices; seeds.seed_confidence), so a faint valley's fix fades in and out with the
+# evidence instead of popping when its group crosses 12. Measured with the temporal window on
+# the 18 noisy and baked-noise cases: no residual higher, mean 0.253 -> 0.247 (baked
+# irregular 0.339 -> 0.270); baked jitter ridge_quad 1.31 -> 0.94, irregular 5.58 -> 2.26,
+# the rest unchanged; noisy sweep: none worse by 0.01, 5 faint sheets and waves better (up to
+# 0.944 -> 0.380). The price: on the test suite's dent-free noisy neck, 20 of 24 noise draws
+# get a fill (11 of 24 with the hard cut alone) of at most 0.010 (1.5 noise sigmas), the
+# same as before, and the mean distance to the cylinder is unchanged (0.00254). 6 gave
+# 0.2467 and 2.10, at 23 of 24 draws.
+NOISY_SOFT_COMPONENT = 8
 # On a denoised surface the dent's anomaly is cut at 0.3 of the seeds' excess (0.1 when clean)
 # and kept where connected to the seeds. Measured on the noisy cases (3 frames each): the
 # residual drops on all of them, and the zone covers 52-72 % of the dent on the noisy neck and
@@ -1377,6 +1390,12 @@ def dentfair_frame(
     )
     k = curvature_excess(k_surface, region.graph, region.smoother, seed_kwargs, denoised)
     seeds, kind = select_seeds(k, region.graph, **seed_kwargs)
+    confidence = 1.0  # the fill's scale on a denoised frame (soft seeds, below)
+    if seeds.size == 0 and denoised:
+        seeds, kind = select_seeds(k, region.graph,
+                                   **{**seed_kwargs, "min_component": NOISY_SOFT_COMPONENT})
+        confidence = seed_confidence(seeds, region.region_adjacency, NOISY_SOFT_COMPONENT,
+                                     NOISY_MIN_COMPONENT)
     if seeds.size == 0:
         if denoised:
             w = envelope_weight(e, options.envelope_sweeps)[:, None]
@@ -1450,7 +1469,7 @@ def dentfair_frame(
             # noise is baked into the surface (the denoising along the fill's normals turned
             # with the fill: baked jitter 0.83-13 -> 0.74-5.7 with the temporal window, noisy
             # residuals +0.000-0.004), and the temporal window averages the second alone.
-            filled = weight[:, None] * normal_part(solved - p, solved, sub)
+            filled = (confidence * weight)[:, None] * normal_part(solved - p, solved, sub)
             fixed = p_in + weight[:, None] * (normal_part(p - p_in, p, sub) + slide) + filled
             fill_part, fill_normals = np.zeros_like(out), np.zeros_like(out)
             rows = region.vertices[:nr]

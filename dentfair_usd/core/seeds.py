@@ -10,6 +10,7 @@ import scipy.sparse.linalg as spla
 
 __all__ = [
     "GraphSmoother", "UmbrellaGraph", "curvature_background", "graph_average", "select_seeds",
+    "seed_confidence",
 ]
 
 
@@ -236,3 +237,34 @@ def select_seeds(
     if not seeds:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int8)
     return np.concatenate(seeds).astype(np.int64), np.concatenate(kinds)
+
+
+def seed_confidence(seeds: np.ndarray, adjacency: sp.spmatrix, soft: int, full: int) -> float:
+    """How much a seed set is trusted, from its largest connected group of seeds.
+
+    1 for a group of ``full`` vertices or more, falling by ``1 / (full - soft + 1)`` a vertex
+    below that, to ``1 / (full - soft + 1)`` at ``soft``; 0 without seeds. Scaling a fill by
+    it makes the fix grow with the evidence instead of switching on at one group size.
+
+    Parameters
+    ----------
+    seeds : (S,) int
+        Indices into the graph (as :func:`select_seeds` returns them).
+    adjacency : (M, M) sparse
+        The graph's adjacency.
+    soft, full : int, ``1 <= soft <= full``
+
+    Returns
+    -------
+    float in [0, 1]
+    """
+    from scipy.sparse.csgraph import connected_components
+
+    if not 1 <= soft <= full:
+        raise ValueError(f"need 1 <= soft <= full, got soft={soft}, full={full}")
+    seeds = np.asarray(seeds, dtype=np.int64)
+    if seeds.size == 0:
+        return 0.0
+    _, label = connected_components(sp.csr_matrix(adjacency)[seeds][:, seeds], directed=False)
+    largest = int(np.bincount(label).max())
+    return float(np.clip((largest - soft + 1) / (full - soft + 1), 0.0, 1.0))

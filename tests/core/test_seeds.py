@@ -1,4 +1,6 @@
 import numpy as np
+import pytest
+import scipy.sparse as sp
 
 from dentfair_usd.core.curvature import fast_curvature
 from dentfair_usd.core.normals import vertex_normals
@@ -7,6 +9,7 @@ from dentfair_usd.core.seeds import (
     UmbrellaGraph,
     curvature_background,
     graph_average,
+    seed_confidence,
     select_seeds,
 )
 
@@ -132,3 +135,20 @@ def test_umbrella_graph_caches_the_operators_the_seed_step_uses(neck):
     for a, b in zip(select_seeds(k, UmbrellaGraph(neck.topo.adjacency), floor=0.03),
                     select_seeds(k, neck.topo.adjacency, floor=0.03), strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def test_seed_confidence_follows_the_largest_seed_group():
+    graph = sp.diags([np.ones(29), np.ones(29)], [-1, 1], format="csr")  # a path 0-1-...-29
+
+    def group(start, size):
+        return np.arange(start, start + size)
+
+    assert seed_confidence(group(0, 12), graph, 8, 12) == 1.0
+    assert seed_confidence(group(0, 20), graph, 8, 12) == 1.0
+    assert seed_confidence(group(0, 8), graph, 8, 12) == pytest.approx(0.2)
+    # Two groups of 5 and 10 (a gap at 5): the larger counts.
+    assert seed_confidence(np.r_[group(0, 5), group(6, 10)], graph, 8, 12) == pytest.approx(0.6)
+    assert seed_confidence(group(0, 5), graph, 8, 12) == 0.0
+    assert seed_confidence(np.zeros(0, dtype=int), graph, 8, 12) == 0.0
+    with pytest.raises(ValueError):
+        seed_confidence(group(0, 5), graph, 12, 8)

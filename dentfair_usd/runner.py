@@ -154,7 +154,7 @@ def _init_worker() -> None:
     """Process-pool initialiser: one USD work thread per process, schema registered, and the
     frame path's modules imported (about 0.6 s, paid while the parent plans the job)."""
     os.environ.update(_WORKER_ENV)
-    import dentfair_usd.core  # noqa: F401
+    import dentfair_usd.core.pipeline  # noqa: F401  (the package's names load lazily)
     import dentfair_usd.usd  # noqa: F401  (registers DentFairAPI before any stage opens)
     import dentfair_usd.usd.reading  # noqa: F401
 

@@ -298,7 +298,7 @@ class _LocalPool:
 
         with _fresh_state():
             yield from _shared(tasks, submit, lambda task: process_frame(*task), self.ready,
-                               ahead=2, limit=4 * (self.children + 1))
+                               ahead=2, limit=4 * (self.children + 1), children=self.children)
 
     def close(self) -> None:
         """Cancel what is queued and wait for the processes to exit."""
@@ -328,14 +328,18 @@ class _Computed:
 
 
 def _shared(tasks: list[Task], submit: Callable[[Task], Any], compute: Callable[[Task], Any],
-            ready: Callable[[], int], ahead: int, limit: int) -> Iterator[Any]:
+            ready: Callable[[], int], ahead: int, limit: int, children: int = 0,
+            ) -> Iterator[Any]:
     """Run ``tasks`` on child processes and in this process; yield results in task order.
 
-    Each ready child (``ready()`` of them) is kept ``ahead`` tasks deep through ``submit``
-    (which returns a future); between top-ups this process takes the next task itself with
-    ``compute``. Children that are still starting get nothing, so the first frames do not
-    wait for them. At most ``limit`` results are held, whatever the length of the shot. An
-    error is raised when its task's turn comes, so the first bad frame is the one reported.
+    Each ready child (``ready()`` of the ``children``) is kept ``ahead`` tasks deep through
+    ``submit`` (which returns a future); between top-ups this process takes the next task
+    itself with ``compute``. A child still starting is given one task, queued, so it starts
+    on it as soon as its imports are done rather than when this process next looks up from a
+    frame (the first frame, with the mesh's set-up, takes about 0.6 s on the speed
+    benchmark: the child had sat idle that long). At most ``limit`` results are held,
+    whatever the length of the shot. An error is raised when its task's turn comes, so the
+    first bad frame is the one reported.
     """
     pending: deque = deque()
     it = iter(tasks)
@@ -346,7 +350,8 @@ def _shared(tasks: list[Task], submit: Callable[[Task], Any], compute: Callable[
                 yield pending.popleft().result()
             if left:
                 busy = sum(not p.done() for p in pending)  # a _Computed is always done
-                while busy < ahead * ready() and len(pending) < limit:
+                up = ready()
+                while busy < ahead * up + max(children - up, 0) and len(pending) < limit:
                     task = next(it, None)
                     if task is None:
                         left = False

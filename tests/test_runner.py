@@ -323,3 +323,31 @@ def test_context_frames_are_fixed_only_where_they_are_denoised(noisy_stage, tmp_
     assert 0 < rows.size < noisy.n_points  # the painted rows only
     assert out.points is None and out.fill.shape == out.normals.shape == (rows.size, 3)
     assert np.abs(out.fill).max() > 0
+
+
+def test_shared_queues_one_task_for_a_starting_child():
+    # A child still starting gets one task queued (none more until it is ready), and the
+    # results still come out in order.
+    state = {"ready": 0}
+    who = {}
+
+    class Queued(_Later):  # a starting child cannot finish a task before it is ready
+        def done(self):
+            return bool(state["ready"]) and super().done()
+
+    def submit(task):
+        who[task] = "child"
+        return Queued(task, 3)
+
+    def compute(task):
+        who[task] = "here"
+        if task == 4:
+            state["ready"] = 1  # the child has started by the time this frame is done
+        return task
+
+    out = list(_shared(list(range(12)), submit, compute, lambda: state["ready"], ahead=2,
+                       limit=8, children=1))
+    assert out == list(range(12))
+    assert who[0] == "child"  # queued while the child starts
+    assert [who[t] for t in (1, 2, 3, 4)] == ["here"] * 4  # one task only until it is ready
+    assert list(who.values()).count("child") > 1  # then it is topped up

@@ -64,6 +64,8 @@ class BandedCholesky:
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """``A^-1 rhs`` for ``rhs`` of shape (n,) or (n, k); float64, same shape."""
         x = np.empty(np.shape(rhs), dtype=np.float64)
+        if self.perm.size == 0:
+            return x
         with _blas().limit(limits=1, user_api="blas"):
             x[self.perm] = sla.cho_solve_banded((self.factor, True), np.asarray(rhs)[self.perm],
                                                 check_finite=False)
@@ -72,6 +74,8 @@ class BandedCholesky:
 
 def _ordered_band(matrix: sp.csr_matrix) -> tuple[np.ndarray, sp.coo_matrix, int]:
     """The reverse Cuthill-McKee ordering, the lower triangle reordered, and its bandwidth."""
+    if matrix.shape[0] == 0:  # RCM needs a vertex
+        return np.zeros(0, dtype=np.int32), sp.coo_matrix((0, 0)), 0
     perm = reverse_cuthill_mckee(matrix, symmetric_mode=True)
     lower = sp.tril(matrix[perm][:, perm], format="coo")
     return perm, lower, int((lower.row - lower.col).max(initial=0))
@@ -98,6 +102,8 @@ def banded_cholesky(matrix: sp.spmatrix) -> BandedCholesky:
 
 
 def _factor_band(perm: np.ndarray, lower: sp.coo_matrix, bw: int) -> BandedCholesky:
+    if perm.size == 0:
+        return BandedCholesky(np.zeros((1, 0)), perm)
     band = np.zeros((bw + 1, perm.size))
     band[lower.row - lower.col, lower.col] = lower.data  # LAPACK: band[i - j, j] = a[i, j]
     with _blas().limit(limits=1, user_api="blas"):

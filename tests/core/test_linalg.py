@@ -81,3 +81,9 @@ def test_banded_solves_do_not_depend_on_the_callers_blas_threads():
             assert isinstance(f, BandedCholesky)
             solutions.append(f.solve(b))
     np.testing.assert_array_equal(solutions[0], solutions[1])
+
+
+@pytest.mark.parametrize("n", [0, 1])
+def test_factor_spd_takes_empty_and_single_unknown_systems(n):
+    f = factor_spd(sp.diags(np.full(n, 4.0), format="csr"))
+    np.testing.assert_allclose(f.solve(np.ones((n, 3))), np.full((n, 3), 0.25))

@@ -243,8 +243,9 @@ def seed_confidence(seeds: np.ndarray, adjacency: sp.spmatrix, soft: int, full: 
     """How much a seed set is trusted, from its largest connected group of seeds.
 
     1 for a group of ``full`` vertices or more, falling by ``1 / (full - soft + 1)`` a vertex
-    below that, to ``1 / (full - soft + 1)`` at ``soft``; 0 without seeds. Scaling a fill by
-    it makes the fix grow with the evidence instead of switching on at one group size.
+    below that, to ``1 / (full - soft + 1)`` at ``soft``; 0 without seeds or below ``soft``.
+    Scaling a fill by it makes the fix grow with the evidence instead of switching on at one
+    group size.
 
     Parameters
     ----------

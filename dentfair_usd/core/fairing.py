@@ -14,6 +14,7 @@ area, not the mesh.
 from __future__ import annotations
 
 from collections import OrderedDict
+from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
@@ -49,6 +50,7 @@ __all__ = [
     "solve_fairing",
     "curvature_fill",
     "converged_fill",
+    "Fill",
     "fem_pattern",
     "FaceGradients",
     "stencil_consistency",
@@ -760,7 +762,8 @@ def envelope_weight(envelope: np.ndarray, sweeps: int) -> np.ndarray:
     return 1.0 - (1.0 - e) ** int(sweeps)
 
 
-def normal_part(correction: np.ndarray, surface: np.ndarray, topo: MeshTopology) -> np.ndarray:
+def normal_part(correction: np.ndarray, surface: np.ndarray, topo: MeshTopology,
+                normals: np.ndarray | None = None) -> np.ndarray:
     """The component of a correction along the corrected surface's normals.
 
     The fill's tangential motion is only a re-spacing of vertices along the surface (it would
@@ -770,12 +773,14 @@ def normal_part(correction: np.ndarray, surface: np.ndarray, topo: MeshTopology)
     ----------
     correction, surface : (M, 3) float
     topo : MeshTopology
+    normals : (M, 3) float, optional
+        ``surface``'s unit vertex normals (either orientation), where already computed.
 
     Returns
     -------
     (M, 3) float64
     """
-    n = vertex_normals(surface, topo)
+    n = vertex_normals(surface, topo) if normals is None else normals
     return np.einsum("ij,ij->i", correction, n)[:, None] * n
 
 
@@ -1171,6 +1176,15 @@ def _connected_to(mask: np.ndarray, seeds: np.ndarray, adjacency: sp.csr_matrix)
     return _mask(idx[np.isin(label, label[np.searchsorted(idx, seeds)])], mask.size)
 
 
+class Fill(NamedTuple):
+    """A converged fill: its points and, where the choice computed them, their normals."""
+
+    points: np.ndarray
+    """(M, 3) float64"""
+    normals: np.ndarray | None = None
+    """(M, 3) float64 unit vertex normals of ``points`` (the evenly-curved test's), or None."""
+
+
 def converged_fill(
     points: np.ndarray,
     reference: np.ndarray,
@@ -1214,7 +1228,7 @@ def converged_fill(
 
     Returns
     -------
-    (M, 3) float64
+    Fill
     """
     sub, tris, tri_w, pat = (region.topology, region.fem_triangles, region.fem_weights,
                              region.fem_pattern)
@@ -1223,19 +1237,20 @@ def converged_fill(
     rel = np.zeros(len(points)) if hold is None else np.asarray(hold, dtype=np.float64)
     hold1, hold2 = rel * mass / length**2, rel * mass / length**4  # for systems of order 1, 2
     if fill == "curvature":
-        return curvature_fill(stiff, mass, points, free, sub, tensors, tris, tri_w,
-                              pattern=pat, hold=hold1)
+        return Fill(curvature_fill(stiff, mass, points, free, sub, tensors, tris, tri_w,
+                                   pattern=pat, hold=hold1))
     if fill != "auto":
-        return (solve_fairing(stiff, mass, points, free, 1, hold1) if fill == "chord"
-                else solve_fairing(stiff, mass, points, free, 2, hold2))
+        return Fill(solve_fairing(stiff, mass, points, free, 1, hold1) if fill == "chord"
+                    else solve_fairing(stiff, mass, points, free, 2, hold2))
     candidates = [solve_fairing(stiff, mass, points, free, 2, hold2)]
     if surface_curvature is not None:
         # The test reads the fill's curvature off its cotangent Laplacian: a fraction of the
         # cost of the judge's quadric fit, and it separates better (see EVEN_FILL).
         fill0 = candidates[0]
-        h0 = cotan_mean_curvature(fill0, tris, tri_w, vertex_normals(fill0, sub))
+        n_fill0 = vertex_normals(fill0, sub)
+        h0 = cotan_mean_curvature(fill0, tris, tri_w, n_fill0)
         if evenly_curved(h0, free, sub, surface_curvature, region.n_domain):
-            return fill0
+            return Fill(fill0, n_fill0)
     iso = diffusion_tensors(np.zeros_like(normals), np.zeros(len(points)), normals, 1.0)
     k_iso = grads.stiffness(iso)
     candidates.append(solve_fairing(k_iso, mass, points, free, 2, hold2))
@@ -1280,7 +1295,7 @@ def converged_fill(
         scores += fill_scores(candidates[2:], reference, sub, free, bound)
         if triharmonic is not None:  # it must be clearly the more even
             scores[triharmonic] *= 1.0 + HIGHER_ORDER_MARGIN
-    return candidates[int(np.argmin(scores))]
+    return Fill(candidates[int(np.argmin(scores))])
 
 
 # evenly_curved: a fill's RMS change of mean curvature across an edge (its cotan Laplacian's),
@@ -1399,7 +1414,8 @@ def dentfair_frame(
     if seeds.size == 0:
         if denoised:
             w = envelope_weight(e, options.envelope_sweeps)[:, None]
-            out[region.vertices[:nr]] = (p_in + w * (normal_part(p - p_in, p, sub) + slide))[:nr]
+            moved = p_in + w * (normal_part(p - p_in, p, sub, normals) + slide)
+            out[region.vertices[:nr]] = moved[:nr]
         return out, 0, None, None
 
     # Step 3: precise curvature at the seeds; the direction across the valley. With curvature
@@ -1460,8 +1476,8 @@ def dentfair_frame(
         # 0.005-0.034.
         fill = "biharmonic" if denoised and options.fill == "auto" else options.fill
         surface = 0.5 * (k1 + k2) if options.curvature_guidance > 0 else None
-        solved = converged_fill(p, p_in, free, region, tensors, normals, fill, hold, sigma * h,
-                                surface)
+        solved, n_solved = converged_fill(p, p_in, free, region, tensors, normals, fill, hold,
+                                          sigma * h, surface)
         weight = envelope_weight(e, options.envelope_sweeps)
         if denoised:
             # The denoising moves along the denoised surface's normals, as on a frame without
@@ -1469,14 +1485,16 @@ def dentfair_frame(
             # noise is baked into the surface (the denoising along the fill's normals turned
             # with the fill: baked jitter 0.83-13 -> 0.74-5.7 with the temporal window, noisy
             # residuals +0.000-0.004), and the temporal window averages the second alone.
-            filled = (confidence * weight)[:, None] * normal_part(solved - p, solved, sub)
-            fixed = p_in + weight[:, None] * (normal_part(p - p_in, p, sub) + slide) + filled
+            filled = (confidence * weight)[:, None] * normal_part(solved - p, solved, sub,
+                                                                  n_solved)
+            fixed = (p_in + weight[:, None] * (normal_part(p - p_in, p, sub, normals) + slide)
+                     + filled)
             fill_part, fill_normals = np.zeros_like(out), np.zeros_like(out)
             rows = region.vertices[:nr]
             fill_part[rows] = filled[:nr]
             fill_normals[rows] = input_normals[:nr]
         else:
-            fixed = p_in + weight[:, None] * normal_part(solved - p_in, solved, sub)
+            fixed = p_in + weight[:, None] * normal_part(solved - p_in, solved, sub, n_solved)
 
     # Step 7: blend the pulled area into the rest.
     fixed = blend(fixed, sub, np.where(free, e, 0.0), options.blend_iterations, nr)

@@ -770,7 +770,7 @@ def test_auto_keeps_an_evenly_curved_anisotropic_fill_as_the_judge_would(monkeyp
     orders.clear()
     judged = fill(*args[:-1], None)
     assert orders == [2, 2]  # the full judge builds the isotropic fill too, and keeps this one
-    np.testing.assert_array_equal(fill(*args), judged)
+    np.testing.assert_array_equal(fill(*args).points, judged.points)
 
 
 def test_auto_reads_the_surface_curvature_as_its_own_fit_would(monkeypatch):
@@ -792,9 +792,9 @@ def test_auto_reads_the_surface_curvature_as_its_own_fit_would(monkeypatch):
     real = fairing_module.curvature_fill
     monkeypatch.setattr(fairing_module, "curvature_fill",
                         lambda *a, **k: built.append(k.get("mean_curvature")) or real(*a, **k))
-    with_surface = fill(*args)
+    with_surface = fill(*args).points
     assert len(built) == 2 and built[1] is not None  # the judge did build the curvature fills
-    np.testing.assert_array_equal(with_surface, fill(*args[:-1], None))
+    np.testing.assert_array_equal(with_surface, fill(*args[:-1], None).points)
 
 
 @pytest.mark.parametrize("tri_score, kept", [(0.495, "isotropic"), (0.48, "triharmonic")])
@@ -825,7 +825,7 @@ def test_auto_keeps_the_triharmonic_fill_only_when_clearly_more_even(monkeypatch
     DentFairer(case.face_vertex_counts, case.face_vertex_indices, case.n_vertices,
                DentFairOptions(mode=case.mode)).fix(case.dented[8], case.envelope)
     assert set(fills) == {"anisotropic", "isotropic", "triharmonic"}
-    np.testing.assert_array_equal(kept_fill[0], fills[kept])
+    np.testing.assert_array_equal(kept_fill[0].points, fills[kept])
 
 
 def test_dilate_takes_the_neighbourhood_maximum_and_skips_isolated_vertices():

@@ -73,20 +73,11 @@ class BandedCholesky:
 
 
 def _ordered_band(matrix: sp.csr_matrix) -> tuple[np.ndarray, sp.coo_matrix, int]:
-    """The reverse Cuthill-McKee ordering, the lower triangle reordered (COO, entries
-    summed), and its bandwidth."""
+    """The reverse Cuthill-McKee ordering, the lower triangle reordered, and its bandwidth."""
     if matrix.shape[0] == 0:  # RCM needs a vertex
         return np.zeros(0, dtype=np.int32), sp.coo_matrix((0, 0)), 0
     perm = reverse_cuthill_mckee(matrix, symmetric_mode=True)
-    # Renumber the entries instead of permuting the matrix twice (2 ms less on the speed
-    # benchmark's 230k-entry system).
-    rank = np.empty_like(perm)
-    rank[perm] = np.arange(perm.size, dtype=perm.dtype)
-    entries = matrix.tocoo()
-    entries.sum_duplicates()
-    row, col = rank[entries.row], rank[entries.col]
-    keep = row >= col
-    lower = sp.coo_matrix((entries.data[keep], (row[keep], col[keep])), shape=matrix.shape)
+    lower = sp.tril(matrix[perm][:, perm], format="coo")
     return perm, lower, int((lower.row - lower.col).max(initial=0))
 
 

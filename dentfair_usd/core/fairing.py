@@ -40,7 +40,7 @@ from .seeds import (
     select_seeds,
 )
 from .smoothing import taubin_smooth, umbrella_operator
-from .topology import MeshTopology, graph_rings
+from .topology import MeshTopology, graph_rings, graph_row_max
 
 __all__ = [
     "Region",
@@ -1116,12 +1116,9 @@ def _mask(index: np.ndarray, n: int) -> np.ndarray:
 def _dilate(values: np.ndarray, adjacency: sp.csr_matrix, keep: np.ndarray) -> np.ndarray:
     """Max over each vertex and its neighbours (a continuous dilation), zero outside ``keep``.
 
-    ``values`` >= 0; ``adjacency`` a 0/1 CSR pattern (its rows are read, not its values).
+    ``values`` >= 0; ``adjacency`` a CSR pattern (its rows are read, not its values).
     """
-    starts, has = adjacency.indptr[:-1], np.diff(adjacency.indptr) > 0
-    nb = np.zeros(len(values))
-    nb[has] = np.maximum.reduceat(values[adjacency.indices], starts[has])
-    return np.where(keep, np.maximum(values, nb), 0.0)
+    return np.where(keep, np.maximum(values, graph_row_max(values, adjacency)), 0.0)
 
 
 def band_half_width(seeds: np.ndarray, adjacency: sp.csr_matrix) -> float:

@@ -8,6 +8,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from .topology import graph_row_max
+
 __all__ = [
     "GraphSmoother", "UmbrellaGraph", "curvature_background", "graph_average", "select_seeds",
     "seed_confidence",
@@ -222,9 +224,7 @@ def select_seeds(
     seeds, kinds = [], []
     for s in signs:
         excess = np.maximum(s * local, 0.0)
-        # Every closed two-ring holds its vertex, so no row is empty (reduceat needs that);
-        # 10x faster than a masked sparse row max.
-        near_max = np.maximum.reduceat(excess[two.indices], two.indptr[:-1])
+        near_max = graph_row_max(excess, two)
         idx = np.flatnonzero((s * dev > cut) & (excess >= crest * near_max))
         if idx.size == 0:
             continue

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from dentfair_usd.core import synthetic
-from dentfair_usd.core.topology import MeshTopology, graph_rings
+from dentfair_usd.core.topology import MeshTopology, graph_rings, graph_row_max
 
 from .conftest import strip_graph
 
@@ -157,3 +157,12 @@ def test_graph_rings_count_hops_and_mark_unreached():
     ring = graph_rings(cut.tocsr(), seeds)
     assert np.all(ring[x >= 10] == -1) and np.all(ring[x < 10] == np.abs(x - 5)[x < 10])
     assert np.all(graph_rings(adj, np.zeros(0, dtype=int)) == -1)
+
+
+def test_graph_row_max_reads_each_rows_columns_and_gives_empty_rows_zero():
+    import scipy.sparse as sp
+
+    # Rows 1 and 3 empty (3 at the end); stored values are ignored.
+    pattern = sp.csr_matrix((np.full(4, 7.0), ([0, 0, 2, 2], [1, 3, 0, 2])), shape=(4, 4))
+    values = np.array([-2.0, 0.5, -1.0, 0.25])
+    np.testing.assert_array_equal(graph_row_max(values, pattern), [0.5, 0.0, -1.0, 0.0])

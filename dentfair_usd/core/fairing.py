@@ -1193,6 +1193,8 @@ def converged_fill(
     hold: np.ndarray | None = None,
     length: float = 1.0,
     surface_curvature: np.ndarray | None = None,
+    *,
+    rings: int = 2,
 ) -> np.ndarray:
     """The converged fill of the free vertices by the method ``fill`` names.
 
@@ -1222,6 +1224,9 @@ def converged_fill(
         others where it is as evenly curved as a fill can be measured to be
         (:func:`evenly_curved`), and the rest-curvature fill reads it instead of fitting
         again.
+    rings : int
+        The rings of that fit where ``surface_curvature`` is not given (the fill then makes
+        it on the vertices it needs).
 
     Returns
     -------
@@ -1267,7 +1272,7 @@ def converged_fill(
         if surface_curvature is not None:  # that fit, already made for the whole domain
             fitted[coupled] = surface_curvature[coupled]
         else:
-            k1, k2, _, _ = principal_curvatures(points, sub, normals, coupled)
+            k1, k2, _, _ = principal_curvatures(points, sub, normals, coupled, rings=rings)
             fitted[coupled] = 0.5 * (k1 + k2)
         candidates += [
             curvature_fill(k_iso, mass, points, free, sub, iso, tris, tri_w, pattern=pat,
@@ -1332,6 +1337,16 @@ def denoises_region(
     p = np.asarray(points, dtype=np.float64)[region.vertices]
     normals = vertex_normals(p, region.topology, left_handed=left_handed)
     return _denoises(p, region.topology, normals, region.n_region, options)
+
+
+# The guidance's quadric fit (which also gives the seeds' directions) spans this many rings on
+# a clean region, 2 (the estimator's default) on a denoised one. One ring is the more local
+# fit, and on a clean surface no less accurate for the guidance: measured against 2, the clean
+# sweep within -0.008/+0.006 (none by 0.01), the clean quality cases within 0.005 but for
+# sphere_quad 0.064 -> 0.049 and sphere_tri 0.090 -> 0.033 (neck_quad's jitter 0.29 -> 0.55);
+# the speed benchmark's frame 175 -> 161 ms (median of 32 interleaved pairs). On denoised
+# regions 1 ring raised the baked-noise jitter (sphere_tri 1.59 -> 1.84).
+CLEAN_GUIDANCE_RINGS = 1
 
 
 def dentfair_frame(
@@ -1419,7 +1434,8 @@ def dentfair_frame(
     # guidance the whole domain needs it anyway: fit once and read the seeds off it (each
     # vertex's fit is independent of which others are asked for).
     if options.curvature_guidance > 0:
-        k1, k2, g1, g2 = principal_curvatures(p, sub, normals)
+        k1, k2, g1, g2 = principal_curvatures(p, sub, normals,
+                                              rings=2 if denoised else CLEAN_GUIDANCE_RINGS)
         d1, d2 = g1[seeds], g2[seeds]
     else:
         _, _, d1, d2 = principal_curvatures(p, sub, normals, seeds)

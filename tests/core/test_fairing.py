@@ -775,7 +775,8 @@ def test_auto_keeps_an_evenly_curved_anisotropic_fill_as_the_judge_would(monkeyp
 
 def test_auto_reads_the_surface_curvature_as_its_own_fit_would(monkeypatch):
     """A judged sphere frame (the rest-curvature fill wins): reading the guidance fit's mean
-    curvature instead of fitting the coupled vertices again changes no bit."""
+    curvature instead of fitting the coupled vertices again, over the same rings, changes no
+    bit."""
     from dentfair_usd.core import cases
     from dentfair_usd.core import fairing as fairing_module
     from dentfair_usd.core.options import DentFairOptions
@@ -794,7 +795,8 @@ def test_auto_reads_the_surface_curvature_as_its_own_fit_would(monkeypatch):
                         lambda *a, **k: built.append(k.get("mean_curvature")) or real(*a, **k))
     with_surface = fill(*args).points
     assert len(built) == 2 and built[1] is not None  # the judge did build the curvature fills
-    np.testing.assert_array_equal(with_surface, fill(*args[:-1], None).points)
+    again = fill(*args[:-1], None, rings=fairing_module.CLEAN_GUIDANCE_RINGS).points
+    np.testing.assert_array_equal(with_surface, again)
 
 
 @pytest.mark.parametrize("tri_score, kept", [(0.495, "isotropic"), (0.48, "triharmonic")])
@@ -837,3 +839,29 @@ def test_dilate_takes_the_neighbourhood_maximum_and_skips_isolated_vertices():
     expected = [max(values[i], *(values[dense[i] > 0]), 0.0) if keep[i] else 0.0
                 for i in range(6)]
     np.testing.assert_array_equal(_dilate(values, adj, keep), expected)
+
+
+def test_guidance_fit_spans_one_ring_on_clean_regions_and_two_on_denoised(monkeypatch):
+    """The guidance's whole-domain quadric fit: CLEAN_GUIDANCE_RINGS on a clean frame, the
+    estimator's 2 rings on a denoised one (noise needs the wider patch)."""
+    from dentfair_usd.core import cases
+    from dentfair_usd.core import fairing as fairing_module
+    from dentfair_usd.core.options import DentFairOptions
+    from dentfair_usd.core.pipeline import DentFairer
+
+    assert fairing_module.CLEAN_GUIDANCE_RINGS == 1
+    real, rings = fairing_module.principal_curvatures, []
+
+    def recording(points, topo, normals, vertices=None, *a, **k):
+        if vertices is None:  # the whole-domain fit
+            rings.append(k.get("rings", 2))
+        return real(points, topo, normals, vertices, *a, **k)
+
+    monkeypatch.setattr(fairing_module, "principal_curvatures", recording)
+    for name, expected in (("neck_quad", 1), ("neck_quad_noisy", 2)):
+        case = cases.make_case(name)
+        rings.clear()
+        result = DentFairer(case.face_vertex_counts, case.face_vertex_indices, case.n_vertices,
+                            DentFairOptions(mode=case.mode)).fix(case.dented[0], case.envelope)
+        assert result.n_seeds > 0
+        assert rings == [expected], name

@@ -24,6 +24,7 @@ import weakref
 import numpy as np
 import scipy.sparse as sp
 
+from .linalg import solve_spd_batch
 from .topology import MeshTopology
 
 __all__ = [
@@ -283,7 +284,7 @@ def _normal_lsq_2x2(
     ata = _segment_sum(owner, phi[:, :, None] * phi[:, None, :], m)
     atb = _segment_sum(owner, phi * k[:, None], m)
     ata += 1e-9 * np.eye(3)  # vertices with < 3 usable directions stay solvable
-    a, b, c = np.linalg.solve(ata, atb[..., None])[..., 0].T
+    a, b, c = solve_spd_batch(ata.transpose(1, 2, 0), atb.T)
     k1, k2, v = eig_sym2(a, b, c)
     return k1, k2, v
 
@@ -291,6 +292,16 @@ def _normal_lsq_2x2(
 # Degree in (x, y) of the 14 sample moments x^4 .. y before the count (see _quadric_2x2).
 _XY_DEGREE = np.array([4, 4, 4, 4, 4, 3, 3, 3, 3, 2, 2, 2, 1, 1])
 _Z_DEGREE = np.array([3, 3, 3, 2, 2, 1])  # of z x^2, z xy, z y^2, z x, z y, z
+# The normal matrix of the basis (x^2, xy, y^2, x, y, 1) as indices into the 15 moments
+# x^4, x^3y, x^2y^2, xy^3, y^4, x^3, x^2y, xy^2, y^3, x^2, xy, y^2, x, y, 1.
+_ATA_MOMENT = np.array([
+    [0, 1, 2, 5, 6, 9],
+    [1, 2, 3, 6, 7, 10],
+    [2, 3, 4, 7, 8, 11],
+    [5, 6, 7, 9, 10, 12],
+    [6, 7, 8, 10, 11, 13],
+    [9, 10, 11, 12, 13, 14],
+])
 
 
 def _quadric_2x2(
@@ -324,40 +335,36 @@ def _quadric_2x2(
                                 (x2, x), (x2, y), (x, y2), (y2, y))):
         np.multiply(u, v, out=col[k])
     np.multiply(col[9:14], z, out=col[14:19])
-    sums = np.zeros((m, 20))
+    # Everything per owner is laid out (entry, owner): one array operation per entry.
     nonempty = per > 0
-    sums[nonempty] = np.add.reduceat(col, sel.indptr[:-1][nonempty], axis=1).T
+    if nonempty.all():
+        sums = np.add.reduceat(col, sel.indptr[:-1], axis=1)
+    else:  # reduceat would give an empty owner its next sample
+        sums = np.zeros((20, m))
+        sums[:, nonempty] = np.add.reduceat(col, sel.indptr[:-1][nonempty], axis=1)
     cnt = per.astype(np.float64)
-    rho = np.sqrt((sums[:, 9] + sums[:, 11]) / np.maximum(cnt, 1))
+    rho = np.sqrt((sums[9] + sums[11]) / np.maximum(cnt, 1))
     rho = np.where(rho > 0, rho, 1.0)  # all samples coincide: any scale, the fit is flat
     # Dimensionless moments (x, y, z over rho): the ridge below means the same everywhere.
-    # Powers rho^-1..rho^-4 by products, gathered per column (a power per entry cost 3 ms).
-    inv = np.empty((m, 5))
-    inv[:, 0] = 1.0
-    inv[:, 1] = 1.0 / rho
+    # Powers rho^-1..rho^-4 by products, gathered per entry (a power per entry cost 3 ms).
+    inv = np.empty((5, m))
+    inv[0] = 1.0
+    inv[1] = 1.0 / rho
     for k in range(2, 5):
-        inv[:, k] = inv[:, k - 1] * inv[:, 1]
-    mom = np.empty((m, 21))
-    mom[:, :14] = sums[:, :14] * inv[:, _XY_DEGREE]
-    mom[:, 14] = cnt
-    mom[:, 15:] = sums[:, 14:] * inv[:, _Z_DEGREE]
-    (x4, x3y, x2y2, xy3, y4, x3, x2y, xy2, y3, mx2, mxy, my2, mx, my, m0) = mom[:, :15].T
-    ata = np.stack(
-        [x4, x3y, x2y2, x3, x2y, mx2,
-         x3y, x2y2, xy3, x2y, xy2, mxy,
-         x2y2, xy3, y4, xy2, y3, my2,
-         x3, x2y, xy2, mx2, mxy, mx,
-         x2y, xy2, y3, mxy, my2, my,
-         mx2, mxy, my2, mx, my, m0],
-        axis=1,
-    ).reshape(m, 6, 6)
-    atb = mom[:, 15:]
+        inv[k] = inv[k - 1] * inv[1]
+    mom = np.empty((21, m))
+    mom[:14] = sums[:14] * inv[_XY_DEGREE]
+    mom[14] = cnt
+    mom[15:] = sums[14:] * inv[_Z_DEGREE]
+    ata = mom[_ATA_MOMENT]  # (6, 6, m)
     # Ridge: keeps boundary, isolated and collapsed neighbourhoods solvable (it pulls the fit
     # toward a flat patch) while costing ~1e-6 relative on a well-sampled one. The xy term's
     # half weight makes the penalty A^2 + B^2/2 + C^2 + D^2 + E^2 + F^2 invariant under a
     # rotation of the tangent basis, so results do not depend on the arbitrary b1.
-    ata += (1e-6 * np.maximum(cnt, 1.0))[:, None, None] * np.diag([1.0, 0.5, 1.0, 1.0, 1.0, 1.0])
-    ca, cb, cc, cd, ce, _ = np.linalg.solve(ata, atb[..., None])[..., 0].T
+    ridge = 1e-6 * np.maximum(cnt, 1.0)
+    for i, w in enumerate((1.0, 0.5, 1.0, 1.0, 1.0, 1.0)):
+        ata[i, i] += w * ridge
+    ca, cb, cc, cd, ce, _ = solve_spd_batch(ata, mom[15:])
     fxx, fxy, fyy = 2.0 * ca / rho, cb / rho, 2.0 * cc / rho
     # Shape operator of the graph: first form I = [[E, F], [F, G]], second II = Hess / w.
     e_, f_, g_ = 1.0 + cd * cd, cd * ce, 1.0 + ce * ce
@@ -443,7 +450,7 @@ def _rusinkiewicz_2x2(
     rhs = np.stack([(dnu * eu).sum(1), (dnu * ev + dnv * eu).sum(1), (dnv * ev).sum(1)], 1)
     scale = np.maximum(w00 + w22, 1e-300)
     ata += (1e-9 * scale)[:, None, None] * np.eye(3)  # slivers: solvable, pulled to flat
-    fa, fb, fc = np.linalg.solve(ata, rhs[..., None])[..., 0].T
+    fa, fb, fc = solve_spd_batch(ata.transpose(1, 2, 0), rhs.T)
     # Corner entries for requested vertices: rotate the vertex frame into the face plane.
     tri_id, corner = np.nonzero(pos[tris] >= 0)
     owner = pos[tris[tri_id, corner]]

@@ -1,4 +1,5 @@
-"""Sparse symmetric positive definite solves: the fairing systems' factorizations.
+"""Symmetric positive definite solves: the fairing systems' sparse factorizations, and
+batches of small dense systems (:func:`solve_spd_batch`, the curvature fits' normal equations).
 
 The fairing's systems change every frame (their values with the points, their pattern with
 the zone), so nothing here is cached: each call orders and factors afresh. Two factorizations,
@@ -27,7 +28,7 @@ import scipy.sparse.linalg as spla
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 from threadpoolctl import ThreadpoolController
 
-__all__ = ["BandedCholesky", "banded_cholesky", "factor_spd"]
+__all__ = ["BandedCholesky", "banded_cholesky", "factor_spd", "solve_spd_batch"]
 
 # A banded factorization costs about ``n bw^2`` against about ``n^1.5`` for a 2-D pattern's
 # nested ordering; measured on order-2 fairing systems of 0.9k-20k unknowns (grids of aspect
@@ -141,3 +142,54 @@ def factor_spd(matrix: sp.spmatrix) -> BandedCholesky | spla.SuperLU:
             pass
     return spla.splu(csr.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                      options={"SymmetricMode": True})
+
+
+def solve_spd_batch(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve ``a[:, :, i] x[:, i] = b[:, i]`` for a batch of small SPD matrices, by Cholesky.
+
+    Vectorised over the batch, the last axis: a Python loop runs over the ``k (k + 1) / 2``
+    entries of the factor only, each step one array operation over every system. For 11.6k
+    systems of order 6 that is about 1 ms against 12 ms for ``numpy.linalg.solve``, which calls
+    LAPACK once per system.
+
+    Parameters
+    ----------
+    a : (k, k, m) float
+        Symmetric positive definite per system; only the lower triangle is read.
+    b : (k, m) float
+
+    Returns
+    -------
+    (k, m) float64
+        NaN for a system whose matrix is not numerically positive definite.
+    """
+    k = a.shape[0]
+    if a.shape[:2] != (k, k) or b.shape[0] != k or a.shape[2:] != b.shape[1:]:
+        raise ValueError(f"a must be (k, k, m) and b (k, m), got {a.shape} and {b.shape}")
+    low: list[list[np.ndarray]] = [[] for _ in range(k)]  # low[i][j], j <= i
+    with np.errstate(invalid="ignore"):  # a non-positive pivot: NaN for that system only
+        for j in range(k):
+            d = np.array(a[j, j], dtype=np.float64)
+            for p in range(j):
+                d -= low[j][p] * low[j][p]
+            d = np.sqrt(d)
+            low[j].append(d)
+            inv = 1.0 / d
+            for i in range(j + 1, k):
+                t = np.array(a[i, j], dtype=np.float64)
+                for p in range(j):
+                    t -= low[i][p] * low[j][p]
+                low[i].append(t * inv)
+        y: list[np.ndarray] = []
+        for i in range(k):  # L y = b
+            t = np.array(b[i], dtype=np.float64)
+            for p in range(i):
+                t -= low[i][p] * y[p]
+            y.append(t / low[i][i])
+        x: list[np.ndarray] = [np.empty(0)] * k
+        for i in reversed(range(k)):  # L^T x = y
+            t = y[i]
+            for p in range(i + 1, k):
+                t = t - low[p][i] * x[p]
+            x[i] = t / low[i][i]
+    return np.stack(x)

@@ -3,7 +3,12 @@ import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from dentfair_usd.core.linalg import BandedCholesky, banded_cholesky, factor_spd
+from dentfair_usd.core.linalg import (
+    BandedCholesky,
+    banded_cholesky,
+    factor_spd,
+    solve_spd_batch,
+)
 
 
 def _grid_bilaplacian(w: int, h: int, periodic: bool = False) -> sp.csr_matrix:
@@ -87,3 +92,25 @@ def test_banded_solves_do_not_depend_on_the_callers_blas_threads():
 def test_factor_spd_takes_empty_and_single_unknown_systems(n):
     f = factor_spd(sp.diags(np.full(n, 4.0), format="csr"))
     np.testing.assert_allclose(f.solve(np.ones((n, 3))), np.full((n, 3), 0.25))
+
+
+def test_solve_spd_batch_matches_numpy_solve():
+    rng = np.random.default_rng(3)
+    for k in (1, 3, 6):
+        g = rng.normal(size=(50, k, k))
+        a = g @ g.transpose(0, 2, 1) + 1e-3 * np.eye(k)  # (m, k, k) SPD, some ill-conditioned
+        b = rng.normal(size=(50, k))
+        x = solve_spd_batch(a.transpose(1, 2, 0), b.T)
+        assert x.shape == (k, 50)
+        np.testing.assert_allclose(x.T, np.linalg.solve(a, b[..., None])[..., 0],
+                                   rtol=1e-8, atol=1e-10)
+
+
+def test_solve_spd_batch_reads_the_lower_triangle_and_flags_indefinite_systems():
+    a = np.array([[4.0, 99.0], [2.0, 3.0]])  # the upper 99 is ignored: [[4, 2], [2, 3]]
+    batch = np.stack([a, np.array([[1.0, 0.0], [2.0, 1.0]])], axis=-1)  # second: eigen -1, 3
+    x = solve_spd_batch(batch, np.array([[1.0, 1.0], [2.0, 1.0]]))
+    np.testing.assert_allclose(x[:, 0], np.linalg.solve([[4.0, 2.0], [2.0, 3.0]], [1.0, 2.0]))
+    assert np.isnan(x[:, 1]).all()
+    with pytest.raises(ValueError, match="must be"):
+        solve_spd_batch(np.zeros((2, 3, 4)), np.zeros((2, 4)))

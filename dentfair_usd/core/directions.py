@@ -37,14 +37,17 @@ class TangentFrames:
         self.normals = normals
         self.b1, self.b2 = tangent_basis(normals)
         self.rows, self.cols = rows, cols
-        # Carry b1 at j into the tangent plane at i and read its angle there.
-        v = self.b1[cols]
-        ni = normals[rows]
-        v = v - np.einsum("ij,ij->i", v, ni)[:, None] * ni
-        rho = np.arctan2(
-            np.einsum("ij,ij->i", v, self.b2[rows]), np.einsum("ij,ij->i", v, self.b1[rows])
-        )
-        self.transport = np.exp(2j * rho)  # (Q,) multiplies z_j to express it at i
+        # Carry b1 at j into the tangent plane at i and read its angle rho there. Its
+        # projection onto that plane has the same dot products with b1 and b2 at i (both lie
+        # in it), so they are read off b1 at j directly; exp(2 i rho) for rho the angle of
+        # (c, s) is (c + i s)^2 / (c^2 + s^2), without trigonometry.
+        bj = self.b1[cols]
+        w = (np.einsum("ij,ij->i", bj, self.b1[rows])
+             + 1j * np.einsum("ij,ij->i", bj, self.b2[rows]))
+        w2 = w * w
+        r2 = np.abs(w2)
+        # (Q,) multiplies z_j to express it at i; 1 where b1 at j is normal to the plane at i
+        self.transport = np.divide(w2, r2, out=np.ones_like(w2), where=r2 > 0)
 
 
 def directions_to_field(dirs: np.ndarray, b1: np.ndarray, b2: np.ndarray) -> np.ndarray:

@@ -92,3 +92,17 @@ def test_soft_anchor_lets_noisy_seeds_agree(neck):
         return np.median(np.degrees(np.arccos(np.abs(d[seeds, 2]))))
 
     assert err(soft) < 0.9 * err(locked)
+
+
+def test_transport_is_the_double_angle_of_b1_carried_into_the_neighbours_plane():
+    """exp(2 i rho) with rho the angle, in (b1, b2) at i, of b1 at j projected onto i's plane."""
+    rng = np.random.default_rng(5)
+    n = rng.normal(size=(40, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    rows, cols = rng.integers(0, 40, 200), rng.integers(0, 40, 200)
+    frames = TangentFrames(n, rows, cols)
+    v = frames.b1[cols] - np.einsum("ij,ij->i", frames.b1[cols], n[rows])[:, None] * n[rows]
+    rho = np.arctan2(np.einsum("ij,ij->i", v, frames.b2[rows]),
+                     np.einsum("ij,ij->i", v, frames.b1[rows]))
+    np.testing.assert_allclose(frames.transport, np.exp(2j * rho), atol=1e-12)
+    np.testing.assert_allclose(np.abs(frames.transport), 1.0)

@@ -19,10 +19,11 @@ Metrics, medians over all vertices, truth from the analytic torus at each vertex
 * ``ms/10k``: wall time of one full-mesh call per 10,000 vertices (best of 3, normals given);
   ``ms/1k seeds``: one call for 1000 scattered vertices (how the pipeline calls it).
 
-The last row is the curvature dentfair itself works with: on a surface whose noise level
-(``core.fairing.noise_level``) exceeds the threshold it fits on a copy smoothed by the
-pipeline's Taubin sweeps, on a clean one it is the default fit; its times are on the clean
-grid (the noise check included, no smoothing).
+The last row is the curvature dentfair itself works with (its guidance's fit, which also gives
+the seeds' directions): on a surface whose noise level (``core.fairing.noise_level``)
+exceeds the threshold the 2-ring fit on a copy smoothed by the pipeline's Taubin sweeps, on a
+clean one the ``CLEAN_GUIDANCE_RINGS`` (1) ring fit; its times are on the clean grid (the
+noise check included, no smoothing).
 
 A second table measures the pipeline's real use: the k1 direction at the valley seeds of
 elongated dents on quad, triangle and irregular sheets, against the height field's analytic
@@ -44,7 +45,7 @@ import numpy as np
 from scipy.spatial import Delaunay
 
 from dentfair_usd.core.curvature import principal_curvatures
-from dentfair_usd.core.fairing import denoise, is_noisy
+from dentfair_usd.core.fairing import CLEAN_GUIDANCE_RINGS, denoise, is_noisy
 from dentfair_usd.core.normals import vertex_normals
 from dentfair_usd.core.synthetic import height_field_curvature, torus
 from dentfair_usd.core.topology import MeshTopology
@@ -167,8 +168,8 @@ METHODS = {
     "quadric 2 rings + smooth 2 (dirs)": {"method": "quadric", "rings": 2, "smooth_rings": 2},
     "quadric 2 rings + smooth 1 (values too)": {
         "method": "quadric", "rings": 2, "smooth_rings": 1, "smooth_values": True},
-    "**dentfair's curvature: the default, after denoising when noise is detected**": {
-        "method": "quadric", "rings": 2, "pipeline": True},
+    "**dentfair's curvature: 1 ring clean; denoised first, then 2 rings, when noisy**": {
+        "method": "quadric", "pipeline": True},
 }
 
 
@@ -176,12 +177,15 @@ def estimate(
     pts: np.ndarray, topo: MeshTopology, nrm: np.ndarray, vertices: np.ndarray | None = None,
     pipeline: bool = False, **kw,
 ) -> tuple[np.ndarray, ...]:
-    """``principal_curvatures``; with ``pipeline``, first what ``dentfair_frame`` does to a
-    surface: when it :func:`is_noisy`, fit on its :func:`denoise` copy (on clean meshes it is
-    the plain default)."""
-    if pipeline and is_noisy(pts, topo, nrm, len(pts)):
-        pts = denoise(pts, topo, len(pts))
-        nrm = vertex_normals(pts, topo)
+    """``principal_curvatures``; with ``pipeline``, the fit ``dentfair_frame`` makes for its
+    guidance and seed directions: when the surface :func:`is_noisy`, 2 rings on its
+    :func:`denoise` copy, else ``CLEAN_GUIDANCE_RINGS`` on the surface itself."""
+    if pipeline:
+        noisy = is_noisy(pts, topo, nrm, len(pts))
+        if noisy:
+            pts = denoise(pts, topo, len(pts))
+            nrm = vertex_normals(pts, topo)
+        kw = {**kw, "rings": 2 if noisy else CLEAN_GUIDANCE_RINGS}
     return principal_curvatures(pts, topo, nrm, vertices=vertices, **kw)
 
 

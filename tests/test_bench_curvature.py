@@ -1,4 +1,5 @@
-"""scripts/bench_curvature.py: the pipeline's curvature (denoised first when noise is seen)."""
+"""scripts/bench_curvature.py: the pipeline's curvature (denoised first when noise is seen; a
+1-ring fit on a clean surface, a 2-ring one on a denoised copy)."""
 
 from __future__ import annotations
 
@@ -21,10 +22,11 @@ def test_pipeline_estimate_denoises_only_noisy_surfaces(bench):
     topo = MeshTopology(len(pts), counts, idx)
     truth = bench.torus_truth(u, v)
     errors = {}
-    for name, p in (("clean", pts), ("noisy", bench.add_noise(pts))):
+    for name, p, rings in (("clean", pts, bench.CLEAN_GUIDANCE_RINGS),
+                           ("noisy", bench.add_noise(pts), 2)):
         nrm = vertex_normals(p, topo)
-        raw = bench.evaluate(*bench.estimate(p, topo, nrm), truth)[0]
+        raw = bench.evaluate(*bench.estimate(p, topo, nrm, rings=rings), truth)[0]
         piped = bench.evaluate(*bench.estimate(p, topo, nrm, pipeline=True), truth)[0]
         errors[name] = raw, piped
-    assert errors["clean"][0] == errors["clean"][1]  # no noise seen: the same fit
+    assert errors["clean"][0] == errors["clean"][1]  # no noise seen: the same (1-ring) fit
     assert errors["noisy"][1] < 0.6 * errors["noisy"][0] and errors["noisy"][1] < 15.0

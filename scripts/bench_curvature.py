@@ -45,7 +45,7 @@ import numpy as np
 from scipy.spatial import Delaunay
 
 from dentfair_usd.core.curvature import principal_curvatures
-from dentfair_usd.core.fairing import CLEAN_GUIDANCE_RINGS, denoise, is_noisy
+from dentfair_usd.core.fairing import denoise, guidance_rings, is_noisy
 from dentfair_usd.core.normals import vertex_normals
 from dentfair_usd.core.synthetic import height_field_curvature, torus
 from dentfair_usd.core.topology import MeshTopology
@@ -178,14 +178,14 @@ def estimate(
     pipeline: bool = False, **kw,
 ) -> tuple[np.ndarray, ...]:
     """``principal_curvatures``; with ``pipeline``, the fit ``dentfair_frame`` makes for its
-    guidance and seed directions: when the surface :func:`is_noisy`, 2 rings on its
-    :func:`denoise` copy, else ``CLEAN_GUIDANCE_RINGS`` on the surface itself."""
+    guidance and seed directions: when the surface :func:`is_noisy`, on its :func:`denoise`
+    copy, over the rings :func:`guidance_rings` gives (2 denoised, 1 clean)."""
     if pipeline:
         noisy = is_noisy(pts, topo, nrm, len(pts))
         if noisy:
             pts = denoise(pts, topo, len(pts))
             nrm = vertex_normals(pts, topo)
-        kw = {**kw, "rings": 2 if noisy else CLEAN_GUIDANCE_RINGS}
+        kw = {**kw, "rings": guidance_rings(noisy)}
     return principal_curvatures(pts, topo, nrm, vertices=vertices, **kw)
 
 

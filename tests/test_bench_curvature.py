@@ -22,8 +22,7 @@ def test_pipeline_estimate_denoises_only_noisy_surfaces(bench):
     topo = MeshTopology(len(pts), counts, idx)
     truth = bench.torus_truth(u, v)
     errors = {}
-    for name, p, rings in (("clean", pts, bench.CLEAN_GUIDANCE_RINGS),
-                           ("noisy", bench.add_noise(pts), 2)):
+    for name, p, rings in (("clean", pts, 1), ("noisy", bench.add_noise(pts), 2)):
         nrm = vertex_normals(p, topo)
         raw = bench.evaluate(*bench.estimate(p, topo, nrm, rings=rings), truth)[0]
         piped = bench.evaluate(*bench.estimate(p, topo, nrm, pipeline=True), truth)[0]

@@ -67,6 +67,7 @@ __all__ = [
     "half_max_radius",
     "dentfair_frame",
     "denoises_region",
+    "guidance_rings",
 ]
 
 
@@ -1347,6 +1348,12 @@ def denoises_region(
 # the speed benchmark's frame 175 -> 161 ms (median of 32 interleaved pairs). On denoised
 # regions 1 ring raised the baked-noise jitter (sphere_tri 1.59 -> 1.84).
 CLEAN_GUIDANCE_RINGS = 1
+NOISY_GUIDANCE_RINGS = 2
+
+
+def guidance_rings(denoised: bool) -> int:
+    """Rings of the guidance's quadric fit on a clean (or a denoised) region."""
+    return NOISY_GUIDANCE_RINGS if denoised else CLEAN_GUIDANCE_RINGS
 
 
 def dentfair_frame(
@@ -1434,8 +1441,7 @@ def dentfair_frame(
     # guidance the whole domain needs it anyway: fit once and read the seeds off it (each
     # vertex's fit is independent of which others are asked for).
     if options.curvature_guidance > 0:
-        k1, k2, g1, g2 = principal_curvatures(p, sub, normals,
-                                              rings=2 if denoised else CLEAN_GUIDANCE_RINGS)
+        k1, k2, g1, g2 = principal_curvatures(p, sub, normals, rings=guidance_rings(denoised))
         d1, d2 = g1[seeds], g2[seeds]
     else:
         _, _, d1, d2 = principal_curvatures(p, sub, normals, seeds)

@@ -161,13 +161,14 @@ def solve_spd_batch(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     Returns
     -------
     (k, m) float64
-        NaN for a system whose matrix is not numerically positive definite.
+        Not finite for a system whose matrix is not numerically positive definite.
     """
     k = a.shape[0]
     if a.shape[:2] != (k, k) or b.shape[0] != k or a.shape[2:] != b.shape[1:]:
         raise ValueError(f"a must be (k, k, m) and b (k, m), got {a.shape} and {b.shape}")
     low: list[list[np.ndarray]] = [[] for _ in range(k)]  # low[i][j], j <= i
-    with np.errstate(invalid="ignore"):  # a non-positive pivot: NaN for that system only
+    # A non-positive pivot: NaN (or inf, for a zero one) for that system only.
+    with np.errstate(invalid="ignore", divide="ignore"):
         for j in range(k):
             d = np.array(a[j, j], dtype=np.float64)
             for p in range(j):

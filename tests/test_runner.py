@@ -272,6 +272,15 @@ def test_temporal_window_chunks_write_what_one_run_writes(noisy_stage, tmp_path)
         chunk = _samples(out)
         assert sorted(chunk) == chunk_frames
         assert all(chunk[t] == full[t] for t in chunk_frames)
+    # At the shot's end the window is its last 2 K + 1 samples: the chunk reads 1005-1007 too.
+    end_frames = [1008.0, 1009.0]
+    seen = []
+    run_fix(FixRequest(input=str(noisy_stage), output=str(tmp_path / "end.usdc"),
+                       frames=end_frames, overrides=window),
+            progress=lambda done, total: seen.append((done, total)))
+    assert seen[-1] == (5, 5)
+    end = _samples(tmp_path / "end.usdc")
+    assert sorted(end) == end_frames and all(end[t] == full[t] for t in end_frames)
 
 
 def test_temporal_window_averages_the_noisy_fill_and_reports_the_written_correction(

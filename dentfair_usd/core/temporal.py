@@ -9,9 +9,13 @@ triangular weights ``K + 1 - |j|``, each carried to this frame's surface by the 
 between the input's vertex normals. Only the fill of a denoised region is averaged
 (:attr:`~dentfair_usd.core.pipeline.FrameResult.fill`): the denoising stays each frame's own
 (averaging it would add the neighbours' noise where noise is drawn anew every frame), and a
-clean region's fix is written as it is. A frame depends only on those ``2 K + 1`` samples, so
-a farm chunk also computes the ``K`` samples past each end and writes the same points as one
-run over the whole shot.
+clean region's fix is written as it is. Within ``K`` samples of a shot's end (its first or
+last authored sample, or a change of topology) the window is cut short there, so it is
+shifted inward to the ``2 K + 1`` samples at that end and weighted half by a linear fit
+evaluated at the frame (:func:`end_weights`), which follows a moving dent where a cut
+triangle lags it. A frame depends only on its window's ``2 K + 1`` samples, so a farm chunk
+also computes the ``K`` samples past each end (up to ``2 K`` toward the middle near a shot's
+end) and writes the same points as one run over the whole shot.
 
 Everything here is plain arrays: ``(N, 3)`` float points and normals of one mesh, one frame at
 a time.
@@ -25,8 +29,17 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["rotate_between", "window_weights", "TemporalWindow", "filter_sequence",
-           "filter_results"]
+__all__ = ["rotate_between", "window_weights", "end_weights", "TemporalWindow",
+           "filter_sequence", "filter_results"]
+
+# At a shot's ends the window is shifted inward to its full 2 K + 1 samples and its weights
+# are this share of a weighted linear fit evaluated at the frame, the rest the cut triangle.
+# Measured on the quality benchmark's noisy cases with their noise baked in (16 frames: 10 of
+# their 14 second differences involve a frame within 5 samples of an end): jitter sphere_quad
+# 2.13 -> 1.67, sphere_tri 1.59 -> 1.23, irregular 2.26 -> 1.76, the other six within +0.05;
+# the noisy cases' mean residual 0.2472 -> 0.2440. The fit alone (1) took ridge_quad from 0.94
+# to 1.07; the shifted window alone (0), which lags the dent, gave 1.9-5.8.
+END_FIT = 0.5
 
 
 def rotate_between(vectors: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -72,6 +85,40 @@ def window_weights(offsets: np.ndarray, half_width: int) -> np.ndarray:
         raise ValueError(f"offsets must lie within +-{half_width}, got {offsets}")
     w = (half_width + 1 - j).astype(np.float64)
     return w / w.sum()
+
+
+def end_weights(offsets: np.ndarray, at: int, half_width: int, fit: float = END_FIT
+                ) -> np.ndarray:
+    """Weights of a window shifted inward at a shot's end, summing to 1.
+
+    ``fit`` times the weights of a least-squares line through the samples with triangular
+    weights ``half_width + 1 - |j|``, evaluated at offset ``at``; ``1 - fit`` times the
+    triangle centred at ``at`` (:func:`window_weights` of the offsets within ``half_width``
+    of it). At ``at = 0`` both are the plain triangle.
+
+    Parameters
+    ----------
+    offsets : (2 K + 1,) int
+        ``-K .. K``: the samples relative to the shifted window's centre.
+    at : int
+        The frame's offset, ``|at| <= K``.
+    half_width : int >= 1
+    fit : float in [0, 1]
+
+    Returns
+    -------
+    (2 K + 1,) float64 (the line's weights may be negative)
+    """
+    j = np.asarray(offsets, dtype=np.int64)
+    if half_width < 1 or abs(at) > half_width or (np.abs(j) > half_width).any():
+        raise ValueError(f"offsets and at must lie within +-{half_width}, got {offsets}, {at}")
+    x = j.astype(np.float64)
+    k = half_width + 1 - np.abs(x)
+    line = k / k.sum() + k * x * at / np.sum(k * x * x)
+    near = np.abs(j - at) <= half_width
+    tri = np.zeros_like(x)
+    tri[near] = window_weights(j[near] - at, half_width)
+    return fit * line + (1.0 - fit) * tri
 
 
 class TemporalWindow:
@@ -152,18 +199,35 @@ class TemporalWindow:
         self._next += 1
         yield from self._ready(self._next - 1)
 
+    def _span(self, centre: int) -> tuple[int, int, int]:
+        """First and last sample of ``centre``'s window, and the window's own centre.
+
+        Fewer than ``K`` samples on one side means a shot's end there (a chunk's context
+        reaches ``K`` samples past it otherwise): the window is then the ``2 K + 1`` samples
+        at that end, if there are as many.
+        """
+        n, k = len(self.times), self.k
+        if n >= 2 * k + 1 and not k <= centre <= n - 1 - k:
+            mid = min(max(centre, k), n - 1 - k)
+            return mid - k, mid + k, mid
+        return max(0, centre - k), min(n - 1, centre + k), centre
+
     def _ready(self, last: int) -> Iterator[tuple[float, np.ndarray, bool]]:
         end = last == len(self.times) - 1
-        while self._emit < len(self.times) and (self._emit + self.k <= last or end):
+        while self._emit < len(self.times):
             centre = self._emit
+            first, final, _ = self._span(centre)
+            if final > last and not end:
+                break
             self._emit += 1
-            while self._held and self._held[0][0] < centre - self.k:
+            while self._held and self._held[0][0] < first:
                 self._held.popleft()
             if self.times[centre] in self.keep:
                 yield (self.times[centre], *self._filtered(centre))
 
     def _filtered(self, centre: int) -> tuple[np.ndarray, bool]:
-        window = [h for h in self._held if abs(h[0] - centre) <= self.k]
+        first, final, mid = self._span(centre)
+        window = [h for h in self._held if first <= h[0] <= final]
         _, points, own, n0, own_rows = next(h for h in window if h[0] == centre)
         if points is None:
             raise ValueError(f"kept frame {self.times[centre]} was pushed without its points")
@@ -174,7 +238,10 @@ class TemporalWindow:
         if n0 is not None:  # the centre's normals on every row (zero where it has none)
             target = np.zeros(out.shape, dtype=np.float32)
             target[slice(None) if own_rows is None else own_rows] = n0
-        w = window_weights(np.array([h[0] - centre for h in window]), self.k)
+        if mid == centre:
+            w = window_weights(np.array([h[0] - centre for h in window]), self.k)
+        else:
+            w = end_weights(np.array([h[0] - mid for h in window]), centre - mid, self.k)
         # The change: the average less this frame's own part; exactly 0 where no part moves
         # a row, and for K = 0.
         delta = np.zeros_like(out)

@@ -318,28 +318,48 @@ def plan_mesh(
 
 def context_samples(samples: list[float], times: list[float | None], k: int,
                     joins: Callable[[float], bool] | None = None) -> tuple[float, ...]:
-    """The authored ``samples`` within ``k`` positions of one of ``times``, not in ``times``.
+    """The authored ``samples`` of the temporal windows of ``times``, not in ``times``.
 
-    Walking out from each of ``times``, a sample for which ``joins`` is false ends the window
-    on that side (a change of topology: a shot cut, as far as the window is concerned).
+    Each window spans ``k`` positions on each side. Walking out from a time, a sample for
+    which ``joins`` is false ends the window on that side (a change of topology: a shot cut,
+    as far as the window is concerned), as does the end of ``samples``; within ``k`` of such
+    an end the window reaches ``2 k`` positions from that end on the other side instead
+    (:class:`~dentfair_usd.core.temporal.TemporalWindow` shifts it inward there).
 
     >>> context_samples([1.0, 2.0, 3.0, 4.0, 5.0, 6.0], [3.0, 4.0], 1)
     (2.0, 5.0)
+    >>> context_samples([1.0, 2.0, 3.0, 4.0, 5.0, 6.0], [1.0], 2)
+    (2.0, 3.0, 4.0, 5.0)
     """
     if k <= 0 or not samples:
         return ()
     chosen = set(times)
-    pos = [i for i, s in enumerate(samples) if s in chosen]
+    joined: dict[int, bool] = {}
+
+    def inside(j: int) -> bool:
+        if not 0 <= j < len(samples):
+            return False
+        if samples[j] in chosen or joins is None:
+            return True
+        if j not in joined:
+            joined[j] = bool(joins(samples[j]))
+        return joined[j]
+
+    def reach(i: int, step: int, most: int) -> int:
+        n = 0
+        while n < most and inside(i + step * (n + 1)):
+            n += 1
+        return n
+
     near: set[int] = set()
-    for i in pos:
-        for step in (-1, 1):
-            for j in range(i + step, i + step * (k + 1), step):
-                if not 0 <= j < len(samples) or samples[j] in chosen:
-                    break
-                if joins is not None and not joins(samples[j]):
-                    break
-                near.add(j)
-    return tuple(samples[j] for j in sorted(near))
+    for i in (i for i, s in enumerate(samples) if s in chosen):
+        left, right = reach(i, -1, k), reach(i, 1, k)
+        if left < k:
+            right = reach(i, 1, 2 * k - left)
+        if right < k:
+            left = reach(i, -1, 2 * k - right)
+        near.update(range(i - left, i + right + 1))
+    return tuple(samples[j] for j in sorted(near) if samples[j] not in chosen)
 
 
 def plan_meshes(

@@ -3,6 +3,7 @@ import pytest
 
 from dentfair_usd.core.temporal import (
     TemporalWindow,
+    end_weights,
     filter_results,
     filter_sequence,
     rotate_between,
@@ -43,6 +44,52 @@ def _shot(frames=9, n=40, seed=1):
     part[:, : n // 2] = rng.normal(size=(frames, n // 2, 3))  # the other half: no part
     normals = np.broadcast_to(np.array([0.0, 0.0, 1.0]), (frames, n, 3)).copy()
     return fixed, part, normals
+
+
+def test_end_weights_blend_a_linear_fit_with_the_cut_triangle():
+    j = np.arange(-2, 3)
+    assert np.allclose(end_weights(j, 0, 2), window_weights(j, 2))  # no shift: the triangle
+    for at in (-2, -1, 1, 2):
+        fit, cut = end_weights(j, at, 2, fit=1.0), end_weights(j, at, 2, fit=0.0)
+        assert np.isclose(fit.sum(), 1.0) and np.isclose(fit @ j, at)  # a line, exactly
+        assert np.allclose(cut[np.abs(j - at) <= 2], window_weights(j[np.abs(j - at) <= 2] - at,
+                                                                     2))
+        assert np.allclose(end_weights(j, at, 2), 0.5 * fit + 0.5 * cut)
+    assert np.allclose(end_weights(j, -2, 2, fit=0.0), [3 / 6, 2 / 6, 1 / 6, 0.0, 0.0])
+    with pytest.raises(ValueError, match="within"):
+        end_weights(j, 3, 2)
+
+
+def test_a_shots_ends_use_the_shifted_window():
+    """Within K of an end a frame takes the 2 K + 1 samples there, weighted by end_weights;
+    a part that changes linearly in time comes out closer to itself than the cut triangle
+    leaves it (which lags it toward the middle)."""
+    fixed, part, normals = _shot(frames=9)
+    out = filter_sequence(fixed, part, normals, 2)
+    for t, mid in ((0, 2), (1, 2), (7, 6), (8, 6)):
+        w = end_weights(np.arange(-2, 3), t - mid, 2)
+        expect = fixed[t] - part[t] + np.tensordot(w, part[mid - 2: mid + 3], axes=1)
+        assert np.allclose(out[t], expect, atol=1e-6)
+    ramp = np.linspace(0.0, 1.0, 9)[:, None, None] * np.ones((1, 4, 3))
+    nz = np.tile([0.0, 0.0, 1.0], (9, 4, 1))
+    got = filter_sequence(ramp, ramp, nz, 2)
+    cut = np.array([window_weights(np.arange(-min(t, 2), 1 + min(8 - t, 2)), 2)
+                    @ ramp[max(0, t - 2): t + 3, 0, 0] for t in range(9)])
+    assert np.all(np.abs(got[:, 0, 0] - ramp[:, 0, 0]) <= np.abs(cut - ramp[:, 0, 0]) + 1e-12)
+    assert np.abs(got[0, 0, 0] - ramp[0, 0, 0]) < 0.6 * np.abs(cut[0] - ramp[0, 0, 0])
+
+
+def test_a_chunk_at_a_shots_end_with_its_context_matches_the_whole_shot():
+    fixed, part, normals = _shot(frames=10)
+    whole = filter_sequence(fixed, part, normals, 2)
+    for times, keep in (([5, 6, 7, 8, 9], [8, 9]), ([0, 1, 2, 3, 4], [0])):
+        win = TemporalWindow(times, keep, 2)
+        got = {}
+        for t in times:
+            for i, pts, _ in win.push(t, fixed[t] if t in keep else None, part[t], normals[t]):
+                got[i] = pts
+        assert sorted(got) == keep
+        assert all(np.array_equal(got[i], whole[i]) for i in got)
 
 
 def test_half_width_zero_writes_the_per_frame_fix():

@@ -121,13 +121,19 @@ def test_error_names_file_prim_and_frame(tmp_path):
 def test_context_samples_are_the_window_around_the_processed_frames():
     samples = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0]
     assert context_samples(samples, [3.0, 4.0], 1) == (2.0, 5.0)
-    assert context_samples(samples, [1.0], 2) == (2.0, 3.0)
+    # Within k of the shot's first sample the window is its first 2 k + 1 samples.
+    assert context_samples(samples, [1.0], 2) == (2.0, 3.0, 4.0, 5.0)
+    assert context_samples(samples, [2.0], 2) == (1.0, 3.0, 4.0, 5.0)
+    assert context_samples(samples, [8.0], 2) == (3.0, 4.0, 5.0, 6.0)  # and its last
+    assert context_samples(samples, [1.0], 4) == (2.0, 3.0, 4.0, 5.0, 6.0, 8.0)  # a short shot
     assert context_samples(samples, [6.0], 1) == (5.0, 8.0)  # samples, not time codes
     assert context_samples(samples, [2.0, 5.0], 1) == (1.0, 3.0, 4.0, 6.0)
     assert context_samples(samples, [3.0], 0) == ()
     assert context_samples([], [None], 3) == ()
     # A sample that does not join (another topology) ends the window on its side.
     assert context_samples(samples, [3.0], 3, joins=lambda t: t != 5.0) == (1.0, 2.0, 4.0)
+    # ... and counts as the shot's end: the window reaches 2 k back from it.
+    assert context_samples(samples, [6.0], 1, joins=lambda t: t != 8.0) == (4.0, 5.0)
 
 
 def test_plan_names_the_temporal_window_context_and_stops_it_at_a_topology_change(tmp_path):

@@ -83,10 +83,11 @@ class DentFairOptions:
     temporal_window : int >= 0
         Where the painted region is denoised, the dent's fill written at a frame is the
         triangle-weighted average of the fills of this many authored samples on each side
-        and its own (``core.temporal``): the per-frame choices of seeds and zone shift on the
-        residual noise, and a fill that follows them shimmers. A clean region's fix is each
-        frame's own. A farm chunk also computes the samples past its ends (on a clean mesh
-        only their noise test). 0: every frame on its own.
+        and its own, or near a shot's end of the samples at that end, half by a linear fit
+        (``core.temporal``): the per-frame choices of seeds and zone shift on the residual
+        noise, and a fill that follows them shimmers. A clean region's fix is each frame's
+        own. A farm chunk also computes the samples past its ends (on a clean mesh only their
+        noise test). 0: every frame on its own.
     """
 
     mode: str = "dent"

@@ -59,8 +59,9 @@ class MeshPlan:
     settings_source : dict
         Which option came from where (``"schema"`` or ``"cli"``), for the layer's record.
     context : tuple of float
-        Authored samples that are not processed but lie within ``options.temporal_window``
-        samples of one that is: computed for the temporal window, not written.
+        Authored samples that are not processed but lie in the temporal window of one that is
+        (:func:`context_samples`: ``options.temporal_window`` samples on each side, up to
+        twice that toward the middle near a shot's end): computed for the window, not written.
     """
 
     path: str

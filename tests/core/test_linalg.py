@@ -114,3 +114,22 @@ def test_solve_spd_batch_reads_the_lower_triangle_and_flags_indefinite_systems()
     assert np.isnan(x[:, 1]).all()
     with pytest.raises(ValueError, match="must be"):
         solve_spd_batch(np.zeros((2, 3, 4)), np.zeros((2, 4)))
+
+
+def test_banded_cholesky_sums_duplicate_entries():
+    """A CSR matrix with repeated (row, column) entries, as sums of sparse products can leave
+    them: the factorization is that of their sums."""
+    a = sp.csr_matrix(_grid_bilaplacian(12, 9))
+    a.sort_indices()
+    counts = np.diff(a.indptr)
+    # Every row's entries twice, each with half its value.
+    rows = np.repeat(np.arange(a.shape[0]), counts)
+    order = np.argsort(np.concatenate([rows, rows]), kind="stable")
+    indices = np.concatenate([a.indices, a.indices])[order]
+    data = np.concatenate([0.5 * a.data, 0.5 * a.data])[order]
+    dup = sp.csr_matrix((data, indices, np.concatenate([[0], np.cumsum(2 * counts)])),
+                        shape=a.shape)
+    assert dup.nnz == 2 * a.nnz
+    b = np.random.default_rng(4).random(a.shape[0])
+    np.testing.assert_allclose(banded_cholesky(dup).solve(b), spla.spsolve(a.tocsc(), b),
+                               rtol=1e-9, atol=1e-12)

@@ -84,6 +84,28 @@ def _blocked(tmp_path):
     return blocker / "out" / "fix.usdc"
 
 
+def _corrupt(path, name):
+    """Break one value of the stage at ``path`` the way ``name`` says, in place."""
+    from pxr import Usd, UsdGeom, Vt
+
+    stage = Usd.Stage.Open(str(path))
+    mesh = UsdGeom.Mesh(stage.GetPrimAtPath(PRIM))
+    if name == "nan_points":  # one point of one frame, mid-shot
+        pts = np.array(mesh.GetPointsAttr().Get(1003.0))
+        pts[5, 1] = np.nan
+        mesh.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(pts), 1003.0)
+    elif name == "nan_envelope":
+        pv = UsdGeom.PrimvarsAPI(mesh).GetPrimvar("dentfair:envelope")
+        env = np.array(pv.Get())
+        env[10] = np.nan
+        pv.Set(Vt.FloatArray.FromNumpy(env))
+    elif name == "negative_index":
+        idx = np.array(mesh.GetFaceVertexIndicesAttr().Get())
+        idx[3] = -1
+        mesh.GetFaceVertexIndicesAttr().Set(Vt.IntArray.FromNumpy(idx))
+    stage.GetRootLayer().Save()
+
+
 def _case(tmp_path, name):
     """(input path, extra args, output path, words the message must contain)"""
     out = tmp_path / "out" / "fix.usdc"
@@ -93,6 +115,7 @@ def _case(tmp_path, name):
                   "topology": {"topology_change": True},
                   "bad_frame_envelope": {"envelope": "sampled_bad"}}.get(name, {})
         write_mesh_stage(good, **kwargs)
+        _corrupt(good, name)
     if name == "missing":
         return tmp_path / "nope.usda", [], out, ["nope.usda", "does not exist"]
     if name == "not_usd":
@@ -112,6 +135,12 @@ def _case(tmp_path, name):
         return good, [], out, ["shot.usda", PRIM, "frame 1003", "topology"]
     if name == "bad_frame_envelope":
         return good, [], out, ["shot.usda", PRIM, "frame 1003", "288 values"]
+    if name == "nan_points":
+        return good, [], out, ["shot.usda", PRIM, "frame 1003", "NaN or inf", "point 5"]
+    if name == "nan_envelope":
+        return good, [], out, ["shot.usda", PRIM, "NaN or inf", "point 10"]
+    if name == "negative_index":
+        return good, [], out, ["shot.usda", PRIM, "negative index (-1)"]
     if name == "frames_syntax":
         return good, ["--frames", "10-x"], out, ["--frames", "10-x"]
     if name == "frames_none":
@@ -125,6 +154,7 @@ def _case(tmp_path, name):
 
 @pytest.mark.parametrize("name", ["missing", "not_usd", "no_prim", "not_mesh", "no_envelope",
                                   "short_envelope", "topology", "bad_frame_envelope",
+                                  "nan_points", "nan_envelope", "negative_index",
                                   "frames_syntax", "frames_none",
                                   "output_is_input", "unwritable"])
 def test_bad_input_exits_2_and_leaves_nothing(tmp_path, name):

@@ -149,6 +149,13 @@ def read_points(prim: Usd.Prim, t: float | None, n_points: int | None = None,
             f"points has {len(pts)} entries but the mesh had {n_points} (topology changed?)",
             file=file, prim=str(prim.GetPath()), frame=_fr(t),
         )
+    finite = np.isfinite(pts).all(axis=1)
+    if not finite.all():
+        bad = np.flatnonzero(~finite)
+        raise DentFairInputError(
+            f"points hold NaN or inf at {bad.size} point(s), the first at point {int(bad[0])}",
+            file=file, prim=str(prim.GetPath()), frame=_fr(t),
+        )
     return pts
 
 
@@ -193,9 +200,17 @@ def read_envelope(prim: Usd.Prim, t: float | None, n_points: int, file: str) -> 
             f"envelope has {env.size} values but the mesh has {n_points} points",
             file=file, prim=path, frame=_fr(t),
         )
-    if not np.all(np.isfinite(env)) or (env.size and (env.min() < 0 or env.max() > 1)):
+    finite = np.isfinite(env)
+    if not finite.all():
+        bad = np.flatnonzero(~finite)
         raise DentFairInputError(
-            f"envelope values must lie in [0, 1], got [{np.nanmin(env):g}, {np.nanmax(env):g}]",
+            f"envelope holds NaN or inf at {bad.size} point(s), the first at point "
+            f"{int(bad[0])}; values must lie in [0, 1]",
+            file=file, prim=path, frame=_fr(t),
+        )
+    if env.size and (env.min() < 0 or env.max() > 1):
+        raise DentFairInputError(
+            f"envelope values must lie in [0, 1], got [{env.min():g}, {env.max():g}]",
             file=file, prim=path, frame=_fr(t),
         )
     return env
@@ -233,7 +248,12 @@ def _check_topology(prim: Usd.Prim, times: list[float | None], file: str) -> tup
                     "frames", file=file, prim=path, frame=_fr(t),
                 )
     n_points = len(read_points(prim, times[0], file=file))
-    if indices.size and (indices.min() < 0 or indices.max() >= n_points):
+    if indices.size and indices.min() < 0:
+        raise DentFairInputError(
+            f"faceVertexIndices hold a negative index ({int(indices.min())})",
+            file=file, prim=path, frame=_fr(times[0]),
+        )
+    if indices.size and indices.max() >= n_points:
         raise DentFairInputError(
             f"faceVertexIndices reach point {int(indices.max())} but the mesh has "
             f"{n_points} points",

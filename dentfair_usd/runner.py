@@ -253,56 +253,115 @@ def _in_process(tasks: list[Task]) -> Iterator[list[FrameOutput]]:
             yield process_frame(*task)
 
 
-class _LocalPool:
-    """``workers - 1`` child processes, started as soon as the job knows it needs them; this
-    process computes frames too (see :func:`_shared`), so ``workers`` processes compute.
+# Children started before the stage is planned, when the number of frames is not known yet;
+# the rest start once it is (``_LocalPool.fit``). Up to 4 cores everything overlaps the
+# parent's set-up as before; on a many-core node a short all-samples job no longer spawns a
+# child per core (measured: an idle child holds about 140 MB once imported).
+PRESTART_CHILDREN = 3
 
-    ``run_fix`` creates it before it opens and plans the stage, so the children's start-up
-    (interpreter and imports) overlaps the parent's own set-up instead of following it, and
-    the parent's first frames overlap what is left of it.
-    """
 
-    def __init__(self, workers: int) -> None:
+class _Children:
+    """One ``ProcessPoolExecutor`` of spawned children and the ``_ready`` probe of each."""
+
+    def __init__(self, n: int) -> None:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
-        self.children = workers - 1
-        self.sent = 0  # tasks handed to the children
+        self.size = n
         # Spawned children copy os.environ at start: set the limits before they import numpy
         # and pxr (the initialiser sets them too, for start methods that fork).
         old = {k: os.environ.get(k) for k in _WORKER_ENV}
         os.environ.update(_WORKER_ENV)
         try:
-            self._pool = ProcessPoolExecutor(max_workers=self.children,
-                                             mp_context=mp.get_context("spawn"),
-                                             initializer=_init_worker)
+            self.executor = ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"),
+                                                initializer=_init_worker)
             # The pool spawns a process per submission while none is idle; a child that has
             # run its no-op is ready for frames.
-            self._started = [self._pool.submit(_ready) for _ in range(self.children)]
+            self.started = [self.executor.submit(_ready) for _ in range(n)]
         finally:
             for k, v in old.items():
                 if v is None:
                     os.environ.pop(k, None)
                 else:
                     os.environ[k] = v
+        self.queued: list[Any] = []  # futures of tasks handed to this group, not yet done
+        self.sent = 0  # tasks handed to this group
+
+    def ready(self) -> int:
+        return sum(f.done() for f in self.started)
+
+    def spare(self, ahead: int) -> float:
+        """Room left before each ready child holds ``ahead`` tasks and each starting one 1."""
+        self.queued = [f for f in self.queued if not f.done()]
+        up = self.ready()
+        return (ahead * up + (self.size - up) - len(self.queued)) / self.size
+
+
+class _LocalPool:
+    """``workers - 1`` child processes, started as soon as the job knows it needs them; this
+    process computes frames too (see :func:`_shared`), so ``workers`` processes compute.
+
+    ``run_fix`` creates it before it opens and plans the stage, with up to
+    ``PRESTART_CHILDREN`` children, so their start-up (interpreter and imports) overlaps the
+    parent's own set-up instead of following it, and the parent's first frames overlap what is
+    left of it. Once the job's tasks are known, :meth:`fit` starts the rest, but no more than
+    the tasks can use.
+    """
+
+    AHEAD = 2  # tasks kept queued on each ready child
+
+    def __init__(self, workers: int, prestart: int = PRESTART_CHILDREN) -> None:
+        self.wanted = workers - 1
+        self._groups: list[_Children] = []
+        self._grow(min(self.wanted, prestart))
+
+    @property
+    def children(self) -> int:
+        """Children started so far."""
+        return sum(g.size for g in self._groups)
+
+    @property
+    def sent(self) -> int:
+        """Tasks handed to the children."""
+        return sum(g.sent for g in self._groups)
+
+    def _grow(self, n: int) -> None:
+        if n > 0:
+            self._groups.append(_Children(n))
+
+    def fit(self, n_tasks: int) -> None:
+        """Start the children still wanted that ``n_tasks`` tasks can use: one for each task
+        beyond the one this process starts on."""
+        self._grow(min(self.wanted, n_tasks - 1) - self.children)
+
+    def executor(self, group: int = 0) -> Any:
+        """The ``ProcessPoolExecutor`` of one group of children (for tests and probes)."""
+        return self._groups[group].executor
 
     def ready(self) -> int:
         """How many children have started (imports done)."""
-        return sum(f.done() for f in self._started)
+        return sum(g.ready() for g in self._groups)
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
+        """``fn(*args)`` on the group of children with the most room."""
+        group = max(self._groups, key=lambda g: g.spare(self.AHEAD))
+        fut = group.executor.submit(fn, *args)
+        group.queued.append(fut)
+        group.sent += 1
+        return fut
 
     def run(self, tasks: list[Task]) -> Iterator[list[FrameOutput]]:
         """Results of ``tasks`` in order, computed by the children and by this process."""
-        def submit(task: Task) -> Any:
-            self.sent += 1
-            return self._pool.submit(process_frame, *task)
-
         with _fresh_state():
-            yield from _shared(tasks, submit, lambda task: process_frame(*task), self.ready,
-                               ahead=2, limit=4 * (self.children + 1), children=self.children)
+            yield from _shared(tasks, lambda task: self.submit(process_frame, *task),
+                               lambda task: process_frame(*task), self.ready,
+                               ahead=self.AHEAD, limit=4 * (self.children + 1),
+                               children=self.children)
 
     def close(self) -> None:
         """Cancel what is queued and wait for the processes to exit."""
-        self._pool.shutdown(wait=True, cancel_futures=True)
+        for g in self._groups:
+            g.executor.shutdown(wait=True, cancel_futures=True)
 
 
 class _Computed:
@@ -488,6 +547,8 @@ def _fix(req: FixRequest, pool: _LocalPool | None, progress: ProgressFn | None,
          tuple(p.path for p in by_time[t] if t in p.context))
         for t in times
     ]
+    if pool is not None:
+        pool.fit(len(tasks))
     stats: dict[str, list[dict[str, Any]]] = {p.path: [] for p in plans}
     settings = _settings_record(plans)
     written = [t for t in times if any(t in p.times for p in by_time[t])]  # in that order

@@ -118,7 +118,7 @@ def test_local_pool_starts_every_child_at_once():
     try:
         assert len(mp.active_children()) == 2
         for name in ("PXR_WORK_THREAD_LIMIT", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
-            assert pool._pool.submit(os.getenv, name).result() == "1"
+            assert pool.executor().submit(os.getenv, name).result() == "1"
     finally:
         pool.close()
     assert mp.active_children() == []
@@ -133,10 +133,10 @@ def test_a_child_computes_the_same_bytes_as_this_process(tmp_path):
     tasks = [(str(src), t, plans) for t in plans[0].times]
     pool = _LocalPool(2)
     try:
-        pool._started[0].result()
+        pool._groups[0].started[0].result()
         assert pool.ready() == 1
         for t in plans[0].times:
-            child = pool._pool.submit(process_frame, str(src), t, plans).result()
+            child = pool.executor().submit(process_frame, str(src), t, plans).result()
             here = process_frame(str(src), t, plans)
             assert child[0].points.tobytes() == here[0].points.tobytes()
             assert child[0].n_seeds == here[0].n_seeds
@@ -148,6 +148,55 @@ def test_a_child_computes_the_same_bytes_as_this_process(tmp_path):
     alone = [process_frame(*task) for task in tasks]
     assert [o[0].time for o in shared] == list(plans[0].times)
     assert [o[0].points.tobytes() for o in shared] == [o[0].points.tobytes() for o in alone]
+
+
+def test_the_pool_starts_the_rest_of_its_children_once_the_tasks_are_known(tmp_path):
+    """Before planning, at most ``prestart`` children; ``fit`` adds what the tasks can use (one
+    per task beyond this process's first, up to ``workers - 1``); both groups compute, and the
+    output is the same bytes as in this process."""
+    from dentfair_usd.usd.reading import open_stage, plan_meshes
+
+    src = write_mesh_stage(tmp_path / "shot.usda", frames=6, envelope="sampled")
+    plans = tuple(plan_meshes(open_stage(str(src)), [], None, {"method": "laplacian"}))
+    tasks = [(str(src), t, plans) for t in plans[0].times]
+    pool = _LocalPool(5, prestart=1)
+    try:
+        assert pool.children == 1 and len(mp.active_children()) == 1
+        pool.fit(2)  # two tasks: this process and the child already started
+        assert pool.children == 1
+        pool.fit(3)
+        assert pool.children == 2 and len(mp.active_children()) == 2
+        pool.fit(len(tasks))  # six tasks could use five children; four are wanted
+        assert pool.children == 4 and len(mp.active_children()) == 4
+        for g in pool._groups:
+            for f in g.started:
+                f.result()
+        shared = list(pool.run(tasks * 3))
+        assert all(g.sent > 0 for g in pool._groups), [g.sent for g in pool._groups]
+    finally:
+        pool.close()
+    assert mp.active_children() == []
+    alone = [process_frame(*task) for task in tasks]
+    assert [o[0].points.tobytes() for o in shared] == [o[0].points.tobytes() for o in alone] * 3
+
+
+def test_a_short_job_does_not_start_a_child_per_worker(tmp_path, monkeypatch):
+    """``--workers 8`` on an all-samples job of 3 frames: the children started before the
+    stage is planned, no more (3 tasks would use 2)."""
+    import dentfair_usd.runner as runner
+
+    src = write_mesh_stage(tmp_path / "shot.usda", frames=3)
+    seen = []
+    close = runner._LocalPool.close
+
+    def spy(self):
+        seen.append(self.children)
+        close(self)
+
+    monkeypatch.setattr(runner._LocalPool, "close", spy)
+    run_fix(FixRequest(input=str(src), output=str(tmp_path / "o.usdc"), workers=8,
+                       overrides={"method": "laplacian"}))
+    assert seen == [runner.PRESTART_CHILDREN]
 
 
 class _Later:

@@ -625,9 +625,19 @@ def _layer_record(input_path: str, times: list[float], settings: dict,
     }}
 
 
+def _stage_name(record: dict[str, Any]) -> str:
+    return os.path.basename(str(record.get("input", "")))
+
+
 def run_merge(chunks: Sequence[str], output: str) -> str:
-    """``dentfair merge``: join chunk override layers; their per-mesh records are combined."""
-    from pxr import Sdf
+    """``dentfair merge``: join chunk override layers; their per-mesh records are combined.
+
+    Every chunk must be a ``dentfair fix`` layer (it carries the ``dentfair`` record) of an
+    input stage of the same file name, with the same settings for each mesh it shares with
+    the others: a chunk left over from a run with other settings is refused rather than mixed
+    in under the first chunk's record.
+    """
+    from pxr import Sdf, Tf
 
     from .usd.errors import DentFairInputError
     from .usd.writing import check_output_path, copy_override_layers
@@ -639,14 +649,41 @@ def run_merge(chunks: Sequence[str], output: str) -> str:
             raise DentFairInputError("override layer does not exist", file=c)
     out = check_output_path(output, inputs=list(chunks))
     meshes: dict[str, dict[str, Any]] = {}
+    owner: dict[str, str] = {}  # mesh path -> the chunk its settings came from
     record: dict[str, Any] = {}
+    first = ""
     for c in chunks:
-        lay = Sdf.Layer.FindOrOpen(c)
-        data = dict(lay.customLayerData.get("dentfair", {})) if lay else {}
-        record = record or {k: v for k, v in data.items() if k != "meshes"}
+        try:
+            lay = Sdf.Layer.FindOrOpen(c)
+        except Tf.ErrorException:
+            lay = None
+        if lay is None:
+            raise DentFairInputError("not a readable USD layer", file=c)
+        data = dict(lay.customLayerData.get("dentfair", {}))
+        if not data:
+            raise DentFairInputError(
+                "not a dentfair override layer (no customLayerData dentfair record); merge "
+                "joins the layers 'dentfair fix' wrote for frame chunks", file=c)
+        if not record:
+            record, first = {k: v for k, v in data.items() if k != "meshes"}, c
+        elif _stage_name(data) != _stage_name(record):
+            # By file name: farm nodes may each read a localised copy of the same stage.
+            raise DentFairInputError(
+                f"was fixed from {data.get('input')!r}, {first} from {record.get('input')!r}; "
+                "chunks must come from the same input stage", file=c)
         for path, m in dict(data.get("meshes", {})).items():
-            acc = meshes.setdefault(path, {"settings": dict(m.get("settings", {})),
+            settings = dict(m.get("settings", {}))
+            acc = meshes.setdefault(path, {"settings": settings,
                                            "frames": [], "nSeeds": [], "maxCorrection": []})
+            owner.setdefault(path, c)
+            if settings != acc["settings"]:
+                diff = sorted(k for k in settings.keys() | acc["settings"].keys()
+                              if settings.get(k) != acc["settings"].get(k))
+                k = diff[0]
+                raise DentFairInputError(
+                    f"settings differ from {owner[path]}'s ({k} = {settings.get(k)!r} here, "
+                    f"{acc['settings'].get(k)!r} there); chunks of one shot must be fixed with "
+                    "the same settings", file=c, prim=path)
             for key in ("frames", "nSeeds", "maxCorrection"):
                 acc[key] = list(acc[key]) + list(m.get(key, []))
     for m in meshes.values():  # frame order across chunks

@@ -251,6 +251,34 @@ def test_merge_chunks_equals_one_run(tmp_path):
     assert res.exit_code == 2 and "overlap" in res.output and not (tmp_path / "x.usdc").exists()
 
 
+@pytest.mark.parametrize("name", ["other_settings", "other_input", "not_a_chunk", "junk"])
+def test_merge_refuses_what_is_not_a_chunk_of_the_same_run(tmp_path, name):
+    """A chunk fixed with other settings, from another input, a layer that is not a dentfair
+    chunk, or a file that is not USD: exit 2 naming it, and no output."""
+    src = write_mesh_stage(tmp_path / "shot.usda", frames=4)
+    assert run("fix", src, "-o", tmp_path / "a.usdc", "--frames", "1001-1002", *FAST).exit_code == 0
+    other, extra, words = tmp_path / "b.usdc", ["--frames", "1003-1004"], ["b.usdc"]
+    if name == "other_settings":
+        extra += ["--strength", "0.5"]
+        words += [PRIM, "settings differ", "strength", "0.5"]
+    elif name == "other_input":
+        src = write_mesh_stage(tmp_path / "other.usda", frames=4)
+        words += ["other.usda", "same input stage"]
+    if name in ("other_settings", "other_input"):
+        assert run("fix", src, "-o", other, *extra, *FAST).exit_code == 0
+    elif name == "not_a_chunk":
+        other = tmp_path / "shot.usda"
+        words = ["shot.usda", "not a dentfair override layer"]
+    else:
+        other.write_text("junk")
+        words += ["not a readable USD layer"]
+    res = run("merge", tmp_path / "a.usdc", other, "-o", tmp_path / "m.usdc")
+    assert res.exit_code == 2, res.output
+    for w in words:
+        assert w in res.output, (w, res.output)
+    assert not (tmp_path / "m.usdc").exists()
+
+
 def test_report(tmp_path):
     import json
 

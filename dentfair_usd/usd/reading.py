@@ -98,6 +98,30 @@ def _file(stage: Usd.Stage) -> str:
     return stage.GetRootLayer().realPath or stage.GetRootLayer().identifier
 
 
+def composition_errors(stage: Usd.Stage, prim_path: str | None = None) -> list[str]:
+    """Messages of the stage's composition errors (a sublayer or a referenced asset that
+    could not be opened, a missing referenced prim, ...) that may change what ``prim_path``
+    composes to: those at that prim or an ancestor, the root's (sublayers) included; every
+    one when ``prim_path`` is None."""
+    out = []
+    for err in stage.GetCompositionErrors():
+        site = err.rootSite.path
+        if prim_path is None or site.IsAbsoluteRootPath() or Sdf.Path(prim_path).HasPrefix(site):
+            out.append(" ".join(str(err).split()).rstrip("."))
+    return out
+
+
+def _composition_error(stage: Usd.Stage, prim_path: str | None) -> DentFairInputError | None:
+    """An input error for the composition errors that touch ``prim_path``, if any."""
+    errs = composition_errors(stage, prim_path)
+    if not errs:
+        return None
+    more = f" (and {len(errs) - 1} more)" if len(errs) > 1 else ""
+    return DentFairInputError(
+        f"the stage does not compose completely: {errs[0]}{more}; points would be read from "
+        "an incomplete stage", file=_file(stage), prim=prim_path)
+
+
 def select_meshes(stage: Usd.Stage, prim_paths: list[str] | tuple[str, ...] = ()) -> list[Usd.Prim]:
     """The named prims (each must be a ``UsdGeom.Mesh``), or every mesh with ``DentFairAPI``."""
     file = _file(stage)
@@ -108,7 +132,8 @@ def select_meshes(stage: Usd.Stage, prim_paths: list[str] | tuple[str, ...] = ()
                 raise DentFairInputError("not a valid absolute prim path", file=file, prim=p)
             prim = stage.GetPrimAtPath(p)
             if not prim:
-                raise DentFairInputError("no such prim on the stage", file=file, prim=p)
+                err = _composition_error(stage, p)
+                raise err or DentFairInputError("no such prim on the stage", file=file, prim=p)
             if not prim.IsA(UsdGeom.Mesh):
                 kind = prim.GetTypeName() or "typeless prim"
                 raise DentFairInputError(f"is a {kind}, not a UsdGeom.Mesh", file=file, prim=p)
@@ -116,6 +141,9 @@ def select_meshes(stage: Usd.Stage, prim_paths: list[str] | tuple[str, ...] = ()
         return out
     out = [p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh) and has_api(p)]
     if not out:
+        err = _composition_error(stage, None)
+        if err is not None:
+            raise err
         raise DentFairInputError(
             f"no UsdGeom.Mesh with {SCHEMA_NAME} on the stage "
             "(apply it with 'dentfair setup', or name meshes with --prim)",
@@ -284,6 +312,9 @@ def plan_mesh(
     """
     file = _file(stage)
     path = str(prim.GetPath())
+    err = _composition_error(stage, path)
+    if err is not None:
+        raise err
     samples = UsdGeom.Mesh(prim).GetPointsAttr().GetTimeSamples()
     if frames is None:
         times: list[float | None] = list(samples) if samples else [None]

@@ -6,6 +6,7 @@ from stages import dented_sheet, write_mesh_stage
 from dentfair_usd.usd import DentFairInputError
 from dentfair_usd.usd.reading import (
     FrameReader,
+    composition_errors,
     context_samples,
     open_stage,
     plan_meshes,
@@ -95,6 +96,35 @@ def test_reads_through_composition(tmp_path):
     assert plan.path == "/Shot/Char/Body"
     # the sublayer's samples are stronger than the asset's: only its two frames are authored
     assert plan.times == (1001.0, 1002.0)
+
+
+def test_a_stage_that_does_not_compose_completely_is_an_input_error(tmp_path):
+    """A missing sublayer or referenced asset over the mesh is an error naming it (the points
+    would come from what is left); a missing asset elsewhere on the stage is not."""
+    write_mesh_stage(tmp_path / "asset.usda", prim="/Asset/Body")
+    shot = Usd.Stage.CreateNew(str(tmp_path / "shot.usda"))
+    shot.GetRootLayer().subLayerPaths.append("./cache.usda")  # never written
+    UsdGeom.Xform.Define(shot, "/Shot")
+    shot.DefinePrim("/Shot/Char").GetReferences().AddReference("./asset.usda", "/Asset")
+    shot.DefinePrim("/Shot/Prop").GetReferences().AddReference("./prop.usda")  # missing
+    shot.GetRootLayer().Save()
+    stage = open_stage(tmp_path / "shot.usda")
+    assert len(composition_errors(stage)) == 2
+    assert len(composition_errors(stage, "/Shot/Prop")) == 2  # its own and the sublayer's
+    with pytest.raises(DentFairInputError, match="does not compose completely") as e:
+        plan_meshes(stage)
+    assert "cache.usda" in str(e.value) and "/Shot/Char/Body" in str(e.value)
+    # without the sublayer, the prop's missing asset does not touch the mesh
+    shot.GetRootLayer().subLayerPaths.clear()
+    (plan,) = plan_meshes(shot)
+    assert plan.path == "/Shot/Char/Body"
+    # a missing asset that held the mesh: named, instead of "no mesh on the stage"
+    shot.GetPrimAtPath("/Shot/Char").GetReferences().ClearReferences()
+    shot.GetPrimAtPath("/Shot/Char").GetReferences().AddReference("./gone.usda", "/Asset")
+    with pytest.raises(DentFairInputError, match="gone.usda"):
+        plan_meshes(shot)
+    with pytest.raises(DentFairInputError, match="gone.usda"):
+        select_meshes(shot, ["/Shot/Char/Body"])
 
 
 def test_select_errors(stage_path, tmp_path):

@@ -137,9 +137,20 @@ def select_meshes(stage: Usd.Stage, prim_paths: list[str] | tuple[str, ...] = ()
             if not prim.IsA(UsdGeom.Mesh):
                 kind = prim.GetTypeName() or "typeless prim"
                 raise DentFairInputError(f"is a {kind}, not a UsdGeom.Mesh", file=file, prim=p)
+            if prim.IsInstanceProxy():
+                raise _in_instance(file, p, _instance_of(prim))
             out.append(prim)
         return out
     out = [p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh) and has_api(p)]
+    # Stage.Traverse skips instances' contents; a mesh with the API there is reported rather
+    # than left out without a word.
+    for proto in stage.GetPrototypes():
+        for q in Usd.PrimRange(proto):
+            if q.IsA(UsdGeom.Mesh) and has_api(q) and proto.GetInstances():
+                inst = proto.GetInstances()[0].GetPath()
+                where = inst.AppendPath(q.GetPath().MakeRelativePath(proto.GetPath()))
+                raise _in_instance(file, str(where), str(inst),
+                                   ", or name the meshes to fix with --prim")
     if not out:
         err = _composition_error(stage, None)
         if err is not None:
@@ -150,6 +161,20 @@ def select_meshes(stage: Usd.Stage, prim_paths: list[str] | tuple[str, ...] = ()
             file=file,
         )
     return out
+
+
+def _instance_of(prim: Usd.Prim) -> str:
+    """Path of the instance an instance proxy ``prim`` lies under."""
+    while prim and not prim.IsInstance():
+        prim = prim.GetParent()
+    return str(prim.GetPath())
+
+
+def _in_instance(file: str, path: str, instance: str, hint: str = "") -> DentFairInputError:
+    return DentFairInputError(
+        f"lies inside the instance {instance}, whose contents come from a shared prototype: an "
+        "override there would have no effect. Make that prim not instanceable "
+        f"(instanceable = false) to fix this mesh{hint}", file=file, prim=path)
 
 
 def read_topology(prim: Usd.Prim, t: float | None) -> tuple[np.ndarray, np.ndarray]:

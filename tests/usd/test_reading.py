@@ -127,6 +127,21 @@ def test_a_stage_that_does_not_compose_completely_is_an_input_error(tmp_path):
         select_meshes(shot, ["/Shot/Char/Body"])
 
 
+def test_a_mesh_inside_an_instance_is_an_input_error(tmp_path):
+    """Overrides on an instance proxy have no effect: named or found, it is refused."""
+    write_mesh_stage(tmp_path / "asset.usda", prim="/Asset/Body")
+    shot = Usd.Stage.CreateNew(str(tmp_path / "shot.usda"))
+    char = shot.DefinePrim("/Shot/Char")
+    char.GetReferences().AddReference("./asset.usda", "/Asset")
+    char.SetInstanceable(True)
+    for named in ([], ["/Shot/Char/Body"]):
+        with pytest.raises(DentFairInputError, match="inside the instance /Shot/Char") as e:
+            select_meshes(shot, named)
+        assert "/Shot/Char/Body" in str(e.value)
+    char.SetInstanceable(False)
+    assert [str(p.GetPath()) for p in select_meshes(shot)] == ["/Shot/Char/Body"]
+
+
 def test_select_errors(stage_path, tmp_path):
     stage = open_stage(stage_path)
     with pytest.raises(DentFairInputError, match="no such prim") as e:

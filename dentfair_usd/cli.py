@@ -152,18 +152,23 @@ def cli() -> None:
               help="Also write a stage with subLayers [OVERRIDE, INPUT].")
 @click.option("--report", "report_dir", type=click.Path(file_okay=False), metavar="DIR",
               help="Also write report.json and report.html into DIR.")
+@click.option("--normals", type=click.Choice(["carry", "keep"]), default="carry",
+              show_default=True,
+              help="A mesh's authored normals (normals or primvars:normals): turned with the "
+                   "fix and written beside the points, or kept as authored (points only).")
 @click.option("-q", "--quiet", is_flag=True, help="No progress or summary.")
 @option_flags()
 def fix(input: str, output: str, prims: tuple[str, ...], frames: str | None,
         workers: int | None, scheduler: str | None, composed: str | None,
-        report_dir: str | None, quiet: bool, **knobs: Any) -> None:
+        report_dir: str | None, normals: str, quiet: bool, **knobs: Any) -> None:
     """Fix INPUT's meshes and write the corrections to an override layer."""
     from .runner import FixRequest, default_workers, run_fix
 
     req = FixRequest(input=input, output=output, prims=prims, frames=_frames(frames),
                      overrides=_overrides(knobs),
                      workers=default_workers() if workers is None else workers,
-                     scheduler=scheduler, composed=composed, report_dir=report_dir)
+                     scheduler=scheduler, composed=composed, report_dir=report_dir,
+                     normals=normals)
     summary = _run(lambda: run_fix(req, progress=_Progress(quiet)))
     if quiet:
         return
@@ -173,6 +178,8 @@ def fix(input: str, output: str, prims: tuple[str, ...], frames: str | None,
         click.echo(f"  {mesh}: {len(rows)} frame(s), seeds per frame "
                    f"min {min(seeds)} / mean {sum(seeds) / len(seeds):.1f} / max {max(seeds)}, "
                    f"largest correction {max(r['max_correction'] for r in rows):.5g}")
+        if mesh in summary.normals:
+            click.echo(f"    normals: {summary.normals[mesh]}")
     click.echo(f"Override layer: {summary.output}")
     if summary.composed:
         click.echo(f"Composed stage: {summary.composed}")

@@ -59,6 +59,9 @@ class FixRequest:
         Also write a stage ``subLayers = [OVERRIDE, INPUT]`` here.
     report_dir : str, optional
         Also write ``report.json`` and ``report.html`` here.
+    normals : str
+        ``"carry"``: turn each mesh's authored normals with the fix (written beside the
+        points); ``"keep"``: write only points, the normals stay as authored.
     """
 
     input: str
@@ -71,6 +74,7 @@ class FixRequest:
     composed: str | None = None
     report_dir: str | None = None
     flush_bytes: int = 64 << 20
+    normals: str = "carry"
 
 
 @dataclass(frozen=True)
@@ -124,6 +128,7 @@ class FixSummary:
     stats: dict[str, list[dict[str, Any]]]
     settings: dict[str, dict[str, Any]]
     seconds: float
+    normals: dict[str, str] = field(default_factory=dict)  # mesh -> what became of its normals
 
     @property
     def max_correction(self) -> float:
@@ -509,6 +514,8 @@ def run_fix(req: FixRequest, progress: ProgressFn | None = None) -> FixSummary:
     t0 = time.perf_counter()
     if req.workers < 1:
         raise DentFairInputError(f"--workers must be >= 1, got {req.workers}")
+    if req.normals not in ("carry", "keep"):
+        raise DentFairInputError(f"--normals must be carry or keep, got {req.normals!r}")
     # Local workers start first: their start-up overlaps opening and planning the stage.
     n = local_workers(req)
     pool = _LocalPool(n) if n > 1 else None
@@ -534,7 +541,8 @@ def _fix(req: FixRequest, pool: _LocalPool | None, progress: ProgressFn | None,
         if composed == output:
             raise DentFairInputError("--stage must differ from the override layer (-o)",
                                      file=req.composed)
-    plans = plan_meshes(stage, req.prims, req.frames, req.overrides)
+    plans = plan_meshes(stage, req.prims, req.frames, req.overrides,
+                        carry_normals=req.normals == "carry")
     # One task per time code, holding every mesh sampled there (with the samples a temporal
     # window needs around them, computed but not written); the default time goes first.
     by_time: dict[float | None, list] = {}
@@ -554,12 +562,16 @@ def _fix(req: FixRequest, pool: _LocalPool | None, progress: ProgressFn | None,
     written = [t for t in times if any(t in p.times for p in by_time[t])]  # in that order
     all_times = [t for t in written if t is not None]
     windows = {p.path: _MeshWindow(p) for p in plans if p.options.temporal_window > 0}
+    carriers = {p.path: _NormalsCarrier(stage, p, input_path) for p in plans if p.normals}
     with OverrideWriter(output, stage.GetRootLayer(), [p.path for p in plans],
                         req.flush_bytes) as writer:
         for done, outputs in enumerate(_executor(tasks, pool, req.scheduler), 1):
             for o in outputs:
                 for w in (windows[o.path].outputs(o) if o.path in windows else [o]):
                     writer.set_points(w.path, w.time, w.points)
+                    if w.path in carriers:
+                        c = carriers[w.path]
+                        writer.set_normals(w.path, c.name, w.time, c.carry(w.time, w.points))
                     stats[w.path].append({
                         "frame": w.time, "n_seeds": w.n_seeds,
                         "max_correction": w.max_correction,
@@ -567,7 +579,8 @@ def _fix(req: FixRequest, pool: _LocalPool | None, progress: ProgressFn | None,
                     })
             if progress:
                 progress(done, len(tasks))
-        writer.commit(_layer_record(input_path, all_times, settings, stats))
+        normals = {p.path: p.normals_note for p in plans if p.normals_note}
+        writer.commit(_layer_record(input_path, all_times, settings, stats, normals))
     if composed:
         write_composed_stage(composed, output, stage)
     if req.report_dir:
@@ -575,7 +588,33 @@ def _fix(req: FixRequest, pool: _LocalPool | None, progress: ProgressFn | None,
 
         write_report(req.report_dir, input_path, output, stats, settings)
     return FixSummary(req.input, output, composed, req.report_dir, len(written), stats,
-                      settings, time.perf_counter() - t0)
+                      settings, time.perf_counter() - t0, normals)
+
+
+class _NormalsCarrier:
+    """Turns one mesh's authored normals with the fix, in the writing process (after the
+    temporal window, on the points that are written): the input's points and normals at the
+    frame are read from this process's stage, and only the moved region is recomputed."""
+
+    def __init__(self, stage: Any, plan: Any, file: str) -> None:
+        from .core.topology import MeshTopology
+        from .usd.reading import read_topology
+
+        self.prim = stage.GetPrimAtPath(plan.path)
+        self.plan, self.file, self.name = plan, file, plan.normals
+        counts, indices = read_topology(self.prim, plan.times[0])
+        self.topo = MeshTopology(plan.n_points, counts, indices)
+
+    def carry(self, t: float | None, points: np.ndarray) -> np.ndarray:
+        """The normals to write at ``t`` for the written ``points`` ((N, 3) float32)."""
+        from .core.normals import carry_normals
+        from .usd.reading import read_normals, read_points
+
+        p = self.plan
+        before = read_points(self.prim, t, p.n_points, self.file)
+        normals = read_normals(self.prim, self.name, p.normals_interpolation, t, p.n_points,
+                               p.n_faces, self.topo.face_vertex_indices.size, self.file)
+        return carry_normals(normals, p.normals_interpolation, before, points, self.topo)
 
 
 class _MeshWindow:
@@ -604,9 +643,11 @@ class _MeshWindow:
 
 
 def _layer_record(input_path: str, times: list[float], settings: dict,
-                  stats: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
-    """``customLayerData`` of an override: tool, version, input, frames, settings, and the
-    per-frame seed counts and corrections (for ``dentfair report``)."""
+                  stats: dict[str, list[dict[str, Any]]],
+                  normals: dict[str, str] | None = None) -> dict[str, Any]:
+    """``customLayerData`` of an override: tool, version, input, frames, settings, the
+    per-frame seed counts and corrections (for ``dentfair report``), and what became of each
+    mesh's authored normals."""
     per_mesh = {}
     for path, rows in stats.items():
         per_mesh[path] = {
@@ -616,6 +657,8 @@ def _layer_record(input_path: str, times: list[float], settings: dict,
             "nSeeds": [r["n_seeds"] for r in rows],
             "maxCorrection": [r["max_correction"] for r in rows],
         }
+        if normals and path in normals:
+            per_mesh[path]["normals"] = normals[path]
     return {"dentfair": {
         "tool": "dentfair-usd",
         "version": __version__,
@@ -675,6 +718,8 @@ def run_merge(chunks: Sequence[str], output: str) -> str:
             settings = dict(m.get("settings", {}))
             acc = meshes.setdefault(path, {"settings": settings,
                                            "frames": [], "nSeeds": [], "maxCorrection": []})
+            if "normals" in m:
+                acc.setdefault("normals", str(m["normals"]))
             owner.setdefault(path, c)
             if settings != acc["settings"]:
                 diff = sorted(k for k in settings.keys() | acc["settings"].keys()

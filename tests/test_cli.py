@@ -99,6 +99,9 @@ def _corrupt(path, name):
         env = np.array(pv.Get())
         env[10] = np.nan
         pv.Set(Vt.FloatArray.FromNumpy(env))
+    elif name == "bad_frame_normals":  # authored normals, one frame short
+        n = np.array(mesh.GetNormalsAttr().Get(1003.0))[:-3]
+        mesh.GetNormalsAttr().Set(Vt.Vec3fArray.FromNumpy(n), 1003.0)
     elif name == "negative_index":
         idx = np.array(mesh.GetFaceVertexIndicesAttr().Get())
         idx[3] = -1
@@ -113,7 +116,8 @@ def _case(tmp_path, name):
     if name not in ("missing", "not_usd"):
         kwargs = {"no_envelope": {"envelope": None}, "short_envelope": {"envelope": "short"},
                   "topology": {"topology_change": True},
-                  "bad_frame_envelope": {"envelope": "sampled_bad"}}.get(name, {})
+                  "bad_frame_envelope": {"envelope": "sampled_bad"},
+                  "bad_frame_normals": {"normals": "vertex"}}.get(name, {})
         write_mesh_stage(good, **kwargs)
         _corrupt(good, name)
     if name == "missing":
@@ -137,6 +141,9 @@ def _case(tmp_path, name):
         return good, [], out, ["shot.usda", PRIM, "frame 1003", "288 values"]
     if name == "nan_points":
         return good, [], out, ["shot.usda", PRIM, "frame 1003", "NaN or inf", "point 5"]
+    if name == "bad_frame_normals":
+        return good, [], out, ["shot.usda", PRIM, "frame 1003", "normals has 286 values",
+                               "--normals keep"]
     if name == "nan_envelope":
         return good, [], out, ["shot.usda", PRIM, "NaN or inf", "point 10"]
     if name == "negative_index":
@@ -155,6 +162,7 @@ def _case(tmp_path, name):
 @pytest.mark.parametrize("name", ["missing", "not_usd", "no_prim", "not_mesh", "no_envelope",
                                   "short_envelope", "topology", "bad_frame_envelope",
                                   "nan_points", "nan_envelope", "negative_index",
+                                  "bad_frame_normals",
                                   "frames_syntax", "frames_none",
                                   "output_is_input", "unwritable"])
 def test_bad_input_exits_2_and_leaves_nothing(tmp_path, name):
@@ -277,6 +285,99 @@ def test_merge_refuses_what_is_not_a_chunk_of_the_same_run(tmp_path, name):
     for w in words:
         assert w in res.output, (w, res.output)
     assert not (tmp_path / "m.usdc").exists()
+
+
+def _mesh_arrays(stage_path, name, t):
+    from pxr import Usd, UsdGeom
+
+    stage = Usd.Stage.Open(str(stage_path))
+    mesh = UsdGeom.Mesh(stage.GetPrimAtPath(PRIM))
+    return (np.asarray(mesh.GetPointsAttr().Get(t)),
+            np.asarray(mesh.GetPrim().GetAttribute(name).Get(t)),
+            np.asarray(mesh.GetFaceVertexCountsAttr().Get()),
+            np.asarray(mesh.GetFaceVertexIndicesAttr().Get()))
+
+
+@pytest.mark.parametrize("kind", ["vertex", "faceVarying"])
+def test_authored_normals_turn_with_the_fix(tmp_path, kind):
+    """A cache's authored normals are written turned with the fix (they would shade the dent
+    as before): on the composed stage they are the corrected surface's own normals, bit for
+    bit the input's where the fix does not reach, the same whatever the worker count; with
+    --normals keep only points are written."""
+    from pxr import Sdf
+
+    from dentfair_usd.core.normals import vertex_normals
+    from dentfair_usd.core.topology import MeshTopology
+
+    name = "normals" if kind == "vertex" else "primvars:normals"
+    src = write_mesh_stage(tmp_path / "shot.usda", normals=kind)
+    out, comp = tmp_path / "fix.usdc", tmp_path / "comp.usda"
+    res = run("fix", src, "-o", out, "--stage", comp, *FAST)
+    assert res.exit_code == 0, res.output
+    assert f"normals: {name} ({kind}) turned with the fix" in res.output
+    layer = Sdf.Layer.FindOrOpen(str(out))
+    spec = layer.GetAttributeAtPath(PRIM + "." + name)
+    assert spec.typeName == Sdf.ValueTypeNames.Normal3fArray
+    assert "turned" in layer.customLayerData["dentfair"]["meshes"][PRIM]["normals"]
+    for t in (1001.0, 1004.0):
+        p0, n0, counts, idx = _mesh_arrays(src, name, t)
+        p, n, _, _ = _mesh_arrays(comp, name, t)
+        topo = MeshTopology(len(p), counts, idx)
+        geo = vertex_normals(p, topo)
+        moved = np.any(p != p0, axis=1)
+        hit = np.isin(topo.corner_face, topo.corner_face[moved[idx]])
+        reach = np.zeros(len(p), bool)
+        reach[idx[hit]] = True  # vertices of the faces that moved
+        if kind == "faceVarying":
+            geo, reach = geo[idx], reach[idx]
+        assert moved.sum() > 20 and (~reach).sum() > 20
+        np.testing.assert_allclose(n, geo, atol=2e-6)
+        assert n[~reach].tobytes() == n0[~reach].tobytes()
+        assert np.abs(n[reach] - n0[reach]).max() > 0.05
+    two = tmp_path / "two.usdc"
+    assert run("fix", src, "-o", two, "--method", "laplacian", "--workers", "2").exit_code == 0
+    ap = Sdf.Path(PRIM + "." + name)
+    other = Sdf.Layer.FindOrOpen(str(two))
+    for t in (1001.0, 1003.0):
+        assert np.asarray(other.QueryTimeSample(ap, t)).tobytes() == \
+            np.asarray(layer.QueryTimeSample(ap, t)).tobytes()
+    keep = tmp_path / "keep.usdc"
+    res = run("fix", src, "-o", keep, "--normals", "keep", *FAST)
+    assert res.exit_code == 0 and "kept as authored (--normals keep)" in res.output
+    kept = Sdf.Layer.FindOrOpen(str(keep))
+    assert list(kept.GetPrimAtPath(PRIM).attributes.keys()) == ["points"]
+
+
+def test_indexed_normals_are_kept_and_said(tmp_path):
+    from pxr import Sdf
+
+    src = write_mesh_stage(tmp_path / "shot.usda", normals="indexed")
+    res = run("fix", src, "-o", tmp_path / "fix.usdc", *FAST)
+    assert res.exit_code == 0, res.output
+    assert "primvars:normals (faceVarying) is indexed: kept as authored" in res.output
+    layer = Sdf.Layer.FindOrOpen(str(tmp_path / "fix.usdc"))
+    assert list(layer.GetPrimAtPath(PRIM).attributes.keys()) == ["points"]
+    assert "indexed" in layer.customLayerData["dentfair"]["meshes"][PRIM]["normals"]
+
+
+def test_merge_joins_normals_too(tmp_path):
+    from pxr import Sdf
+
+    src = write_mesh_stage(tmp_path / "shot.usda", frames=4, normals="vertex")
+    for name, frames in (("all", "1001-1004"), ("a", "1001-1002"), ("b", "1003-1004")):
+        res = run("fix", src, "-o", tmp_path / f"{name}.usdc", "--frames", frames, *FAST)
+        assert res.exit_code == 0, res.output
+    res = run("merge", tmp_path / "a.usdc", tmp_path / "b.usdc", "-o", tmp_path / "m.usdc")
+    assert res.exit_code == 0, res.output
+    one, merged = (Sdf.Layer.FindOrOpen(str(tmp_path / f)) for f in ("all.usdc", "m.usdc"))
+    for attr in ("points", "normals"):
+        ap = Sdf.Path(PRIM + "." + attr)
+        assert merged.ListTimeSamplesForPath(ap) == one.ListTimeSamplesForPath(ap) == [
+            1001, 1002, 1003, 1004]
+        for t in one.ListTimeSamplesForPath(ap):
+            assert np.asarray(merged.QueryTimeSample(ap, t)).tobytes() == \
+                np.asarray(one.QueryTimeSample(ap, t)).tobytes()
+    assert "turned" in merged.customLayerData["dentfair"]["meshes"][PRIM]["normals"]
 
 
 def test_report(tmp_path):

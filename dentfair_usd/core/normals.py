@@ -9,9 +9,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from .temporal import rotate_between
 from .topology import MeshTopology
 
-__all__ = ["face_vector_areas", "face_areas", "vertex_normals"]
+__all__ = ["face_vector_areas", "face_areas", "vertex_normals", "carry_normals"]
+
+# Interpolations of authored normals (UsdGeom) that carry_normals turns with the surface.
+CARRIED_INTERPOLATIONS = ("vertex", "varying", "faceVarying", "uniform")
 
 
 def face_vector_areas(points: np.ndarray, topo: MeshTopology) -> np.ndarray:
@@ -70,3 +74,108 @@ def vertex_normals(
     norm = np.linalg.norm(acc, axis=1, keepdims=True)
     out = np.divide(acc, norm, out=np.zeros_like(acc), where=norm > 0)
     return -out if left_handed else out
+
+
+def _vector_areas_of(points: np.ndarray, topo: MeshTopology, corners: np.ndarray,
+                     slot: np.ndarray, n: int) -> np.ndarray:
+    """(n, 3) vector areas of some faces alone: ``corners`` are all their corners, ``slot``
+    each corner's row (its face's) in the result."""
+    idx = topo.face_vertex_indices
+    a = np.asarray(points)[idx[corners]].astype(np.float64)
+    b = np.asarray(points)[idx[topo.corner_next[corners]]].astype(np.float64)
+    cross = np.cross(a, b)
+    out = np.empty((n, 3))
+    for c in range(3):
+        out[:, c] = np.bincount(slot, weights=cross[:, c], minlength=n)
+    return 0.5 * out
+
+
+def _slots(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(items, slot)``: the indices where ``mask`` holds, and each one's row among them
+    (-1 elsewhere)."""
+    items = np.flatnonzero(mask)
+    slot = np.full(mask.size, -1, dtype=np.int64)
+    slot[items] = np.arange(items.size)
+    return items, slot
+
+
+def carry_normals(
+    normals: np.ndarray,
+    interpolation: str,
+    before: np.ndarray,
+    after: np.ndarray,
+    topo: MeshTopology,
+) -> np.ndarray:
+    """Turn authored normals with the surface they shade, where the points moved.
+
+    Each normal is rotated by the smallest rotation taking the area-weighted normal of
+    ``before`` to that of ``after`` at its vertex (at its face for ``uniform``), so a custom
+    or smoothed normal keeps its offset from the geometric one and the dent's shading goes
+    with the dent. Normals the change does not reach (no moved vertex on any face around
+    them) come back bit for bit; the cost follows the moved region, not the mesh.
+
+    Parameters
+    ----------
+    normals : (M, 3) float
+        Authored values: M = N for ``vertex``/``varying``, the corner count for
+        ``faceVarying`` (faceVertexIndices order), F for ``uniform``.
+    interpolation : str
+        One of ``CARRIED_INTERPOLATIONS``.
+    before, after : (N, 3) float
+        The points the normals were authored for, and the corrected points.
+    topo : MeshTopology
+
+    Returns
+    -------
+    (M, 3) array of ``normals``' dtype (a copy).
+    """
+    if interpolation not in CARRIED_INTERPOLATIONS:
+        raise ValueError(f"cannot carry {interpolation!r} normals; "
+                         f"expected one of {CARRIED_INTERPOLATIONS}")
+    want = {"vertex": topo.n_vertices, "varying": topo.n_vertices, "uniform": topo.n_faces,
+            "faceVarying": topo.face_vertex_indices.size}[interpolation]
+    normals = np.asarray(normals)
+    if normals.shape != (want, 3):
+        raise ValueError(f"{interpolation} normals need shape ({want}, 3), got {normals.shape}")
+    out = normals.copy()
+    idx, cface = topo.face_vertex_indices, topo.corner_face
+    differs = np.asarray(before) != np.asarray(after)
+    moved = differs[:, 0] | differs[:, 1] | differs[:, 2]
+    if not moved.any():
+        return out
+    hit = np.zeros(topo.n_faces, dtype=bool)  # faces whose vector area changed
+    hit[cface[moved[idx]]] = True
+    if interpolation == "uniform":
+        faces, fslot = _slots(hit)
+        corners = np.flatnonzero(hit[cface])
+        n_ab = [_unit(_vector_areas_of(pts, topo, corners, fslot[cface[corners]], faces.size))
+                for pts in (before, after)]
+        out[faces] = rotate_between(normals[faces], *n_ab).astype(out.dtype)
+        return out
+    touched = np.zeros(topo.n_vertices, dtype=bool)  # vertices whose normal changed
+    touched[idx[hit[cface]]] = True
+    at = np.flatnonzero(touched[idx])  # corners at them: every face around them counts
+    around = np.zeros(topo.n_faces, dtype=bool)
+    around[cface[at]] = True
+    faces, fslot = _slots(around)
+    corners = np.flatnonzero(around[cface])
+    verts, vslot = _slots(touched)
+    n_ab = []
+    for pts in (before, after):
+        fva = _vector_areas_of(pts, topo, corners, fslot[cface[corners]], faces.size)
+        fva = fva[fslot[cface[at]]]
+        acc = np.empty((verts.size, 3))
+        for c in range(3):
+            acc[:, c] = np.bincount(vslot[idx[at]], weights=fva[:, c], minlength=verts.size)
+        n_ab.append(_unit(acc))
+    if interpolation == "faceVarying":
+        v = vslot[idx[at]]
+        out[at] = rotate_between(normals[at], n_ab[0][v], n_ab[1][v]).astype(out.dtype)
+    else:
+        out[verts] = rotate_between(normals[verts], *n_ab).astype(out.dtype)
+    return out
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    norm = np.linalg.norm(v, axis=1, keepdims=True)
+    return np.divide(v, norm, out=np.zeros_like(v), where=norm > 0)

@@ -30,6 +30,7 @@ __all__ = [
     "read_points",
     "read_envelope",
     "read_topology",
+    "read_normals",
     "FrameReader",
 ]
 
@@ -62,6 +63,12 @@ class MeshPlan:
         Authored samples that are not processed but lie in the temporal window of one that is
         (:func:`context_samples`: ``options.temporal_window`` samples on each side, up to
         twice that toward the middle near a shot's end): computed for the window, not written.
+    normals : str, optional
+        The authored normals the writer turns with the fix (``"normals"`` or
+        ``"primvars:normals"``, the one that wins); ``None``: none authored, or kept.
+    normals_interpolation : str, optional
+    normals_note : str
+        What happens to the mesh's authored normals, for the record and the summary.
     """
 
     path: str
@@ -73,6 +80,9 @@ class MeshPlan:
     envelope_varies: bool
     settings_source: dict[str, str] = field(default_factory=dict)
     context: tuple[float, ...] = ()
+    normals: str | None = None
+    normals_interpolation: str | None = None
+    normals_note: str = ""
 
 
 def open_stage(path: str | os.PathLike) -> Usd.Stage:
@@ -269,6 +279,65 @@ def read_envelope(prim: Usd.Prim, t: float | None, n_points: int, file: str) -> 
     return env
 
 
+def _authored_normals(prim: Usd.Prim) -> tuple[Usd.Attribute | None, str, bool]:
+    """``(attribute, interpolation, indexed)`` of the normals that shade the mesh:
+    ``primvars:normals`` if authored (it wins over ``normals``), else ``normals``; ``None``
+    when neither has a value."""
+    pv = UsdGeom.PrimvarsAPI(prim).GetPrimvar(UsdGeom.Tokens.normals)
+    if pv and pv.HasAuthoredValue():
+        return pv.GetAttr(), pv.GetInterpolation(), pv.IsIndexed()
+    mesh = UsdGeom.Mesh(prim)
+    attr = mesh.GetNormalsAttr()
+    if attr and attr.HasAuthoredValue():
+        return attr, mesh.GetNormalsInterpolation(), False
+    return None, "", False
+
+
+def _normals_count(interpolation: str, n_points: int, n_faces: int, n_corners: int) -> int | None:
+    return {"vertex": n_points, "varying": n_points, "faceVarying": n_corners,
+            "uniform": n_faces}.get(interpolation)
+
+
+def plan_normals(prim: Usd.Prim, t: float | None, n_points: int, n_faces: int, n_corners: int,
+                 carry: bool = True) -> tuple[str | None, str | None, str]:
+    """Decide what becomes of the mesh's authored normals: ``(attribute name to carry or
+    None, its interpolation, a note)``. They are carried (turned with the fix) unless
+    ``carry`` is off, they are indexed (one value shared by several vertices cannot turn two
+    ways), their interpolation is ``constant``, or their count does not fit it."""
+    attr, interp, indexed = _authored_normals(prim)
+    if attr is None:
+        return None, None, ""
+    name = attr.GetName()
+    if not carry:
+        return None, interp, f"{name} ({interp}) kept as authored (--normals keep)"
+    if indexed:
+        return None, interp, (f"{name} ({interp}) is indexed: kept as authored, so its shading "
+                              "does not follow the fix")
+    want = _normals_count(interp, n_points, n_faces, n_corners)
+    value = attr.Get(time_code(t))
+    if want is None or value is None or len(value) != want:
+        why = (f"{interp} interpolation" if want is None else
+               "no value" if value is None else f"{len(value)} values for {want}")
+        return None, interp, (f"{name} ({why}) kept as authored, so its shading does not "
+                              "follow the fix")
+    return name, interp, f"{name} ({interp}) turned with the fix"
+
+
+def read_normals(prim: Usd.Prim, name: str, interpolation: str, t: float | None,
+                 n_points: int, n_faces: int, n_corners: int, file: str) -> np.ndarray:
+    """The authored normals ``name`` at ``t`` as (M, 3) float32, their count checked against
+    ``interpolation``."""
+    value = prim.GetAttribute(name).Get(time_code(t))
+    want = _normals_count(interpolation, n_points, n_faces, n_corners)
+    got = 0 if value is None else len(value)
+    if got != want:
+        raise DentFairInputError(
+            f"{name} has {got} values here but {want} for {interpolation} interpolation (run "
+            "with --normals keep to leave the normals as authored)",
+            file=file, prim=str(prim.GetPath()), frame=_fr(t))
+    return np.asarray(value, dtype=np.float32).reshape(-1, 3)
+
+
 def _topology_varies(mesh: UsdGeom.Mesh) -> bool:
     """Whether the mesh's face counts or indices might change over time."""
     return bool(mesh.GetFaceVertexCountsAttr().ValueMightBeTimeVarying()
@@ -324,6 +393,8 @@ def plan_mesh(
     prim: Usd.Prim,
     frames: list[float] | None = None,
     overrides: dict[str, Any] | None = None,
+    *,
+    carry_normals: bool = True,
 ) -> MeshPlan:
     """Check one mesh and decide its frames and settings.
 
@@ -334,6 +405,8 @@ def plan_mesh(
     overrides : dict, optional
         ``DentFairOptions`` keywords from the command line (``None`` values ignored); they win
         over the prim's ``dentfair:`` attributes.
+    carry_normals : bool
+        Turn authored normals with the fix (:func:`plan_normals`); off: keep them as authored.
     """
     file = _file(stage)
     path = str(prim.GetPath())
@@ -357,6 +430,9 @@ def plan_mesh(
                 f"at {format_frames(samples)}", file=file, prim=path,
             )
     n_points, n_faces = _check_topology(prim, times, file)
+    n_corners = len(read_topology(prim, times[0])[1])
+    normals, normals_interp, normals_note = plan_normals(prim, times[0], n_points, n_faces,
+                                                         n_corners, carry_normals)
     pv = _envelope_primvar(prim, file)
     read_envelope(prim, times[0], n_points, file)
     indices_attr = pv.GetIndicesAttr()
@@ -390,6 +466,9 @@ def plan_mesh(
         envelope_varies=envelope_varies,
         settings_source=source,
         context=context,
+        normals=normals,
+        normals_interpolation=normals_interp,
+        normals_note=normals_note,
     )
 
 
@@ -444,9 +523,12 @@ def plan_meshes(
     prim_paths: list[str] | tuple[str, ...] = (),
     frames: list[float] | None = None,
     overrides: dict[str, Any] | None = None,
+    *,
+    carry_normals: bool = True,
 ) -> list[MeshPlan]:
     """:func:`select_meshes` then :func:`plan_mesh` for each."""
-    return [plan_mesh(stage, p, frames, overrides) for p in select_meshes(stage, prim_paths)]
+    return [plan_mesh(stage, p, frames, overrides, carry_normals=carry_normals)
+            for p in select_meshes(stage, prim_paths)]
 
 
 class FrameReader:

@@ -2,7 +2,8 @@
 
 The override layer holds only ``over`` specs at each mesh's path in the input stage's namespace
 (ancestors too, no ``typeName``) and, on each mesh, a ``points`` attribute spec (``point3f[]``)
-with time samples for the processed frames and nothing else.
+with time samples for the processed frames, plus the mesh's authored normals (``normals`` or
+``primvars:normals``, ``normal3f[]``) turned with the fix where it has them.
 
 Streaming: samples are authored into a ``.usdc`` layer in the output folder that is saved every
 ``flush_bytes`` of new samples. A crate ``Save`` of a layer that already lives in that file
@@ -34,6 +35,8 @@ __all__ = [
     "copy_override_layers",
 ]
 
+# Attributes a chunk may hold, and merge joins.
+_MERGED = (UsdGeom.Tokens.points, UsdGeom.Tokens.normals, "primvars:normals")
 LAYER_TIME_KEYS = ("startTimeCode", "endTimeCode", "timeCodesPerSecond", "framesPerSecond")
 DEFAULT_FLUSH_BYTES = 64 << 20
 _EXTENSIONS = (".usd", ".usdc", ".usda")
@@ -181,6 +184,26 @@ class OverrideWriter:
         if self._pending >= self.flush_bytes:
             self.flush()
 
+    def set_normals(self, mesh_path: str, name: str, t: float | None,
+                    normals: np.ndarray) -> None:
+        """Author the normals ``name`` (``normals`` or ``primvars:normals``; (M, 3) float32)
+        at time ``t``; the spec is made on first use, without interpolation metadata (the
+        input's holds)."""
+        apath = Sdf.Path(mesh_path).AppendProperty(name)
+        value = Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(normals, dtype=np.float32))
+        with Sdf.ChangeBlock():
+            spec = self.layer.GetAttributeAtPath(apath)
+            if not spec:
+                spec = Sdf.AttributeSpec(self.layer.GetPrimAtPath(mesh_path), name,
+                                         Sdf.ValueTypeNames.Normal3fArray)
+            if t is None:
+                spec.default = value
+            else:
+                self.layer.SetTimeSample(apath, float(t), value)
+        self._pending += normals.size * 4
+        if self._pending >= self.flush_bytes:
+            self.flush()
+
     def flush(self) -> None:
         """Save what is authored so far; the saved samples leave memory (file-backed)."""
         if not self.layer.Save():
@@ -300,25 +323,35 @@ def copy_override_layers(sources: list[str], path: str, flush_bytes: int = DEFAU
         merged_root.startTimeCode = min(starts)
     if ends:
         merged_root.endTimeCode = max(ends)
-    seen: dict[tuple[str, float], str] = {}
+    seen: dict[tuple[str, float | None], str] = {}
     with OverrideWriter(path, merged_root, writer_paths, flush_bytes) as w:
         for k, apath in attrs:
-            if apath.name != UsdGeom.Tokens.points:
-                raise DentFairInputError(f"holds {apath.name!r}; only points overrides merge",
-                                         file=sources[k], prim=str(apath.GetPrimPath()))
+            if apath.name not in _MERGED:
+                raise DentFairInputError(
+                    f"holds {apath.name!r}; only points and normals overrides merge",
+                    file=sources[k], prim=str(apath.GetPrimPath()))
             lay = layers[k]
             mp = str(apath.GetPrimPath())
             spec = lay.GetAttributeAtPath(apath)
+
+            def put(t: float | None, value: Any, mp: str = mp, name: str = apath.name) -> None:
+                if name == UsdGeom.Tokens.points:
+                    w.set_points(mp, t, np.asarray(value))
+                else:
+                    w.set_normals(mp, name, t, np.asarray(value))
+
             if spec.HasDefaultValue():
-                if (mp, None) in seen:
-                    raise DentFairInputError(f"default points also in {seen[(mp, None)]}",
-                                             file=sources[k], prim=mp)
-                seen[(mp, None)] = sources[k]
-                w.set_points(mp, None, np.asarray(spec.default))
+                if (str(apath), None) in seen:
+                    raise DentFairInputError(
+                        f"default {apath.name} also in {seen[(str(apath), None)]}",
+                        file=sources[k], prim=mp)
+                seen[(str(apath), None)] = sources[k]
+                put(None, spec.default)
             for t in lay.ListTimeSamplesForPath(apath):
-                if (mp, t) in seen:
-                    raise DentFairInputError(f"sample also in {seen[(mp, t)]}; chunks overlap",
-                                             file=sources[k], prim=mp, frame=t)
-                seen[(mp, t)] = sources[k]
-                w.set_points(mp, t, np.asarray(lay.QueryTimeSample(apath, t)))
+                if (str(apath), t) in seen:
+                    raise DentFairInputError(
+                        f"{apath.name} sample also in {seen[(str(apath), t)]}; chunks overlap",
+                        file=sources[k], prim=mp, frame=t)
+                seen[(str(apath), t)] = sources[k]
+                put(t, lay.QueryTimeSample(apath, t))
         return w.commit(custom_layer_data)

@@ -6,7 +6,12 @@ import numpy as np
 import pytest
 
 from dentfair_usd.core import synthetic
-from dentfair_usd.core.normals import face_areas, face_vector_areas, vertex_normals
+from dentfair_usd.core.normals import (
+    carry_normals,
+    face_areas,
+    face_vector_areas,
+    vertex_normals,
+)
 from dentfair_usd.core.topology import MeshTopology
 
 
@@ -96,3 +101,58 @@ def test_sheet_normals_and_unit_length():
     np.testing.assert_allclose(n, np.tile([0, 0, 1.0], (len(p), 1)), atol=1e-12)
     p2 = p + np.random.default_rng(0).normal(0, 0.01, p.shape)
     np.testing.assert_allclose(np.linalg.norm(vertex_normals(p2, topo), axis=1), 1.0)
+
+
+def _bumped_sheet(n=15):
+    """A flat sheet and the same sheet with a bump over a few vertices near its middle."""
+    pts, counts, indices = synthetic.sheet(n, n, size=2.0)
+    after = pts.copy()
+    r2 = np.sum(pts[:, :2] ** 2, axis=1)
+    near = r2 < 0.1
+    after[near, 2] += 0.2 * (0.1 - r2[near])
+    return pts, after, MeshTopology(len(pts), counts, indices), near
+
+
+@pytest.mark.parametrize("interpolation", ["vertex", "faceVarying", "uniform"])
+def test_carry_normals_follows_the_surface_and_leaves_the_rest(interpolation):
+    """Geometric normals carried from the flat sheet to the bumped one are the bumped sheet's
+    own; a constant offset from them (a custom normal) is kept; what the bump does not reach
+    is the same bits."""
+    before, after, topo, near = _bumped_sheet()
+    idx = topo.face_vertex_indices
+
+    def geometric(pts):
+        if interpolation == "uniform":
+            f = face_vector_areas(pts, topo)
+            return f / np.linalg.norm(f, axis=1, keepdims=True)
+        n = vertex_normals(pts, topo)
+        return n[idx] if interpolation == "faceVarying" else n
+
+    authored = geometric(before).astype(np.float32)
+    carried = carry_normals(authored, interpolation, before, after, topo)
+    assert carried.dtype == np.float32 and carried.shape == authored.shape
+    np.testing.assert_allclose(carried, geometric(after), atol=2e-6)
+    # the rows the bump cannot reach: no moved vertex on any face around them
+    hit = np.isin(np.arange(topo.n_faces), topo.corner_face[near[idx]])  # faces that moved
+    ring = np.zeros(topo.n_vertices, bool)
+    ring[idx[hit[topo.corner_face]]] = True  # vertices of those faces
+    far = {"vertex": ~ring, "faceVarying": ~ring[idx], "uniform": ~hit}[interpolation]
+    assert far.sum() > 0.5 * far.size
+    assert carried[far].tobytes() == authored[far].tobytes()
+    assert np.abs(carried[~far] - authored[~far]).max() > 0.05  # the bump turned them
+    # a custom normal, tilted off the geometric one, keeps its tilt on the moved surface
+    tilt = np.array([[1, 0, 0], [0, np.cos(0.3), -np.sin(0.3)], [0, np.sin(0.3), np.cos(0.3)]])
+    custom = (authored.astype(np.float64) @ tilt.T)
+    out = carry_normals(custom, interpolation, before, after, topo)
+    cos = lambda a, b: np.sum(a * b, axis=1)  # noqa: E731
+    np.testing.assert_allclose(cos(out, geometric(after)), cos(custom, authored), atol=1e-6)
+
+
+def test_carry_normals_checks_its_input():
+    before, after, topo, _ = _bumped_sheet(5)
+    n = vertex_normals(before, topo)
+    assert carry_normals(n, "varying", before, before, topo).tobytes() == n.tobytes()
+    with pytest.raises(ValueError, match="constant"):
+        carry_normals(n[:1], "constant", before, after, topo)
+    with pytest.raises(ValueError, match="shape"):
+        carry_normals(n[:-1], "vertex", before, after, topo)

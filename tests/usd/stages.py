@@ -40,10 +40,13 @@ def write_mesh_stage(
     left_handed: bool = False,
     settings: dict | None = None,
     case=None,  # noqa: ANN001 (a core.cases.DentCase)
+    normals: str | None = None,  # "vertex" (the normals attribute), "faceVarying" or "indexed"
 ) -> Path:
     """Write one dented mesh (time-sampled points) as a stage at ``path``: the small sheet of
     :func:`dented_sheet`, or the first ``frames`` of a ``core.cases`` ``case`` (its mode as
-    ``dentfair:mode``)."""
+    ``dentfair:mode``). ``normals`` also authors each frame's area-weighted vertex normals:
+    as the ``normals`` attribute (``"vertex"``), as a ``faceVarying`` ``primvars:normals``, or
+    as that primvar indexed by the face-vertex indices (``"indexed"``)."""
     if case is None:
         dented, counts, indices, env, _ = dented_sheet(frames=frames)
     else:
@@ -108,5 +111,23 @@ def write_mesh_stage(
                 if envelope == "sampled_bad" and f == 2:
                     e = e[:-1]  # one frame with the wrong length: found only by the worker
                 pv.Set(Vt.FloatArray.FromNumpy(e), start + f)
+    if normals is not None and not static:
+        from dentfair_usd.core.normals import vertex_normals
+        from dentfair_usd.core.topology import MeshTopology
+
+        topo = MeshTopology(dented.shape[1], counts, indices)
+        for f in range(frames):
+            n = vertex_normals(dented[f], topo).astype(np.float32)
+            if normals == "vertex":
+                mesh.GetNormalsAttr().Set(Vt.Vec3fArray.FromNumpy(n), start + f)
+                mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+                continue
+            pv = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar(
+                "normals", Sdf.ValueTypeNames.Normal3fArray, UsdGeom.Tokens.faceVarying)
+            if normals == "faceVarying":
+                pv.Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(n[indices])), start + f)
+            else:
+                pv.Set(Vt.Vec3fArray.FromNumpy(n), start + f)
+                pv.SetIndices(Vt.IntArray.FromNumpy(indices.astype(np.int32)), start + f)
     stage.GetRootLayer().Save()
     return path

@@ -142,6 +142,39 @@ def test_a_mesh_inside_an_instance_is_an_input_error(tmp_path):
     assert [str(p.GetPath()) for p in select_meshes(shot)] == ["/Shot/Char/Body"]
 
 
+def test_plan_normals_decides_what_becomes_of_authored_normals(tmp_path):
+    """primvars:normals wins over normals; indexed, constant or miscounted normals are kept
+    (and said); none authored: nothing to say."""
+    from pxr import Sdf, Vt
+
+    def plan(**kw):
+        src = write_mesh_stage(tmp_path / f"s{len(list(tmp_path.iterdir()))}.usda", **kw)
+        stage = open_stage(src)
+        return stage, plan_meshes(stage)[0]
+
+    _, p = plan()
+    assert (p.normals, p.normals_note) == (None, "")
+    _, p = plan(normals="vertex")
+    assert (p.normals, p.normals_interpolation) == ("normals", "vertex")
+    _, p = plan(normals="indexed")
+    assert p.normals is None and "indexed" in p.normals_note
+    stage, p = plan(normals="faceVarying")
+    assert (p.normals, p.normals_interpolation) == ("primvars:normals", "faceVarying")
+    mesh = UsdGeom.Mesh(stage.GetPrimAtPath(PRIM))
+    mesh.GetNormalsAttr().Set(Vt.Vec3fArray([(0, 0, 1)] * p.n_points))  # weaker than the primvar
+    assert plan_meshes(stage)[0].normals == "primvars:normals"
+    pv = UsdGeom.PrimvarsAPI(mesh).GetPrimvar("normals")
+    pv.SetInterpolation(UsdGeom.Tokens.constant)
+    q = plan_meshes(stage)[0]
+    assert q.normals is None and "constant interpolation" in q.normals_note
+    pv.SetInterpolation(UsdGeom.Tokens.vertex)  # faceVarying counts under vertex
+    q = plan_meshes(stage)[0]
+    assert q.normals is None and f"values for {p.n_points}" in q.normals_note
+    q = plan_meshes(stage, carry_normals=False)[0]
+    assert q.normals is None and "--normals keep" in q.normals_note
+    assert Sdf.ValueTypeNames.Normal3fArray == pv.GetTypeName()
+
+
 def test_select_errors(stage_path, tmp_path):
     stage = open_stage(stage_path)
     with pytest.raises(DentFairInputError, match="no such prim") as e:

@@ -1,5 +1,6 @@
 """The composed stage validates like the input: no UsdValidation error the input lacks."""
 
+import pytest
 from pxr import Usd, UsdValidation
 from stages import write_mesh_stage
 
@@ -20,7 +21,9 @@ def _errors(path):
     return out
 
 
-def test_composed_stage_adds_no_validation_error(stage_path, tmp_path):
+@pytest.mark.parametrize("normals", [None, "vertex", "faceVarying"])
+def test_composed_stage_adds_no_validation_error(tmp_path, normals):
+    stage_path = write_mesh_stage(tmp_path / "shot.usda", normals=normals)
     comp = tmp_path / "out" / "composed.usda"
     run_fix(FixRequest(input=str(stage_path), output=str(tmp_path / "out" / "fix.usdc"),
                        composed=str(comp), overrides={"method": "laplacian"}))

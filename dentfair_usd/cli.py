@@ -258,7 +258,8 @@ def inspect(input: str, as_json: bool) -> None:
 @click.option("--envelope", "value", type=click.FloatRange(0, 1), default=1.0, show_default=True,
               help="Constant envelope value (without --sphere).")
 @click.option("--sphere", nargs=4, type=float, default=None, metavar="X Y Z R",
-              help="Paint a smooth falloff: 1 at the centre, 0 beyond radius R (rest pose).")
+              help="Paint a smooth falloff: 1 at the centre, 0 beyond radius R, in the "
+                   "mesh's own coordinates on its rest pose.")
 @option_flags(skip=("method",))
 def setup(input: str, prims: tuple[str, ...], output: str, value: float,
           sphere: tuple[float, float, float, float] | None, **knobs: Any) -> None:

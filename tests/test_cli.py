@@ -236,6 +236,19 @@ def test_setup_then_fix(tmp_path):
     assert res.exit_code == 0, res.output
 
 
+@pytest.mark.parametrize("sphere, words", [
+    (["0", "0", "0", "-1"], ["--sphere radius must be > 0"]),
+    (["100", "100", "100", "0.1"], ["raw.usda", PRIM, "paints no point", "span [-1, -1,"]),
+])
+def test_setup_with_a_sphere_that_paints_nothing_is_exit_2(tmp_path, sphere, words):
+    src = write_mesh_stage(tmp_path / "raw.usda", api=False, envelope=None)
+    res = run("setup", src, "--prim", PRIM, "-o", tmp_path / "setup.usda", "--sphere", *sphere)
+    assert res.exit_code == 2, res.output
+    for w in words:
+        assert w in res.output, (w, res.output)
+    assert not (tmp_path / "setup.usda").exists()
+
+
 def test_merge_chunks_equals_one_run(tmp_path):
     from pxr import Sdf
 

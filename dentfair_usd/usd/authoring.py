@@ -39,6 +39,8 @@ def run_setup(
 
     Sublayer the result over the input (or the input under it) to use it.
     """
+    if sphere is not None and not float(sphere[3]) > 0:
+        raise DentFairInputError(f"--sphere radius must be > 0, got {sphere[3]:g}")
     stage = open_stage(input_path)
     root_path = stage.GetRootLayer().realPath
     out = check_output_path(output, inputs=[root_path])
@@ -59,6 +61,13 @@ def run_setup(
             env = np.full(len(pts), value, dtype=np.float32)
         else:
             env = sphere_falloff(pts, np.asarray(sphere[:3], float), float(sphere[3]))
+            if not env.any():
+                lo, hi = np.min(pts, axis=0), np.max(pts, axis=0)
+                raise DentFairInputError(
+                    f"--sphere {' '.join(f'{v:g}' for v in sphere)} paints no point: the mesh's "
+                    f"points (its own coordinates, rest pose) span [{lo[0]:g}, {lo[1]:g}, "
+                    f"{lo[2]:g}] to [{hi[0]:g}, {hi[1]:g}, {hi[2]:g}]",
+                    file=input_path, prim=str(p.GetPath()), frame=rest)
         apply_api(prim)
         try:
             author_schema_settings(prim, settings or {})

@@ -9,7 +9,9 @@ from __future__ import annotations
 import dataclasses
 import os
 import re
+import signal
 import sys
+import threading
 import traceback
 from collections.abc import Callable
 from typing import Any
@@ -99,10 +101,24 @@ class _Progress:
                 sys.stdout.flush()
 
 
+class _Terminated(BaseException):
+    """SIGTERM, raised in the main thread (a BaseException: no ``except Exception`` on the
+    way up swallows it), so that the writers' context managers remove their temporary files
+    as on an error. Farm schedulers stop a job with SIGTERM; without this it left a
+    ``.NAME.PID.*.tmp.usdc`` and the folder it had made."""
+
+
+def _on_sigterm(signum: int, frame: Any) -> None:
+    raise _Terminated()
+
+
 def _run(fn: Callable[[], Any]) -> Any:
-    """Map errors to exit codes: input error -> 2, anything else -> 1."""
+    """Map errors to exit codes: input error -> 2, anything else -> 1; SIGTERM -> 143 and
+    Ctrl-C -> 130, each after the run's clean-up."""
     from .errors import DentFairInputError
 
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _on_sigterm) if main else None
     try:
         return fn()
     except DentFairInputError as exc:
@@ -113,10 +129,16 @@ def _run(fn: Callable[[], Any]) -> Any:
     except KeyboardInterrupt:
         click.echo("dentfair: interrupted", err=True)
         sys.exit(130)
+    except _Terminated:
+        click.echo("dentfair: terminated (SIGTERM)", err=True)
+        sys.exit(143)
     except Exception as exc:  # noqa: BLE001 - the CLI's last resort, traceback shown
         traceback.print_exc()
         click.echo(f"dentfair: internal error: {type(exc).__name__}: {exc}", err=True)
         sys.exit(1)
+    finally:
+        if main:  # None: a handler not set from Python, which cannot be put back
+            signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
 
 
 def _frames(text: str | None) -> list[float] | None:

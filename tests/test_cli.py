@@ -78,6 +78,32 @@ def test_progress_lines_and_subprocess(tmp_path):
     assert bad.returncode == 2 and "does not exist" in bad.stderr
 
 
+def test_sigterm_leaves_nothing(tmp_path):
+    """A farm stops a job with SIGTERM: exit 143, and neither the temporary file nor the
+    folder the run made is left."""
+    import shutil
+    import signal
+    import time
+
+    for item in ("neck.usda", "neck"):
+        src = ROOT / "sample_stages" / item
+        (shutil.copytree if src.is_dir() else shutil.copy)(src, tmp_path / item)
+    before = sorted(p.name for p in tmp_path.iterdir())
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen([sys.executable, "-m", "dentfair_usd", "fix",
+                             str(tmp_path / "neck.usda"), "-o", str(tmp_path / "out" / "f.usdc"),
+                             "--workers", "1", "-q"], env=env, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not list((tmp_path / "out").glob(".f.usdc.*")) and time.monotonic() < deadline:
+        time.sleep(0.02)  # until the writer has made its temporary file
+    assert proc.poll() is None, "the run ended before it could be stopped"
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    assert "terminated" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
 def _blocked(tmp_path):
     blocker = tmp_path / "plain_file"
     blocker.write_text("not a folder")

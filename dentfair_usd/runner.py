@@ -680,10 +680,8 @@ def run_merge(chunks: Sequence[str], output: str) -> str:
     the others: a chunk left over from a run with other settings is refused rather than mixed
     in under the first chunk's record.
     """
-    from pxr import Sdf, Tf
-
     from .usd.errors import DentFairInputError
-    from .usd.writing import check_output_path, copy_override_layers
+    from .usd.writing import check_output_path, copy_override_layers, open_layer
 
     if not chunks:
         raise DentFairInputError("merge needs at least one override layer")
@@ -696,13 +694,7 @@ def run_merge(chunks: Sequence[str], output: str) -> str:
     record: dict[str, Any] = {}
     first = ""
     for c in chunks:
-        try:
-            lay = Sdf.Layer.FindOrOpen(c)
-        except Tf.ErrorException:
-            lay = None
-        if lay is None:
-            raise DentFairInputError("not a readable USD layer", file=c)
-        data = dict(lay.customLayerData.get("dentfair", {}))
+        data = dict(open_layer(c).customLayerData.get("dentfair", {}))
         if not data:
             raise DentFairInputError(
                 "not a dentfair override layer (no customLayerData dentfair record); merge "

@@ -12,7 +12,8 @@ import numpy as np
 from .temporal import rotate_between
 from .topology import MeshTopology
 
-__all__ = ["face_vector_areas", "face_areas", "vertex_normals", "carry_normals"]
+__all__ = ["face_vector_areas", "face_areas", "vertex_normals", "carry_normals",
+           "normals_count"]
 
 # Interpolations of authored normals (UsdGeom) that carry_normals turns with the surface.
 CARRIED_INTERPOLATIONS = ("vertex", "varying", "faceVarying", "uniform")
@@ -76,6 +77,14 @@ def vertex_normals(
     return -out if left_handed else out
 
 
+def normals_count(interpolation: str, n_points: int, n_faces: int,
+                  n_corners: int) -> int | None:
+    """How many values normals of ``interpolation`` hold on a mesh of that size; ``None``
+    for an interpolation :func:`carry_normals` does not turn (``constant``)."""
+    return {"vertex": n_points, "varying": n_points, "faceVarying": n_corners,
+            "uniform": n_faces}.get(interpolation)
+
+
 def _vector_areas_of(points: np.ndarray, topo: MeshTopology, corners: np.ndarray,
                      slot: np.ndarray, n: int) -> np.ndarray:
     """(n, 3) vector areas of some faces alone: ``corners`` are all their corners, ``slot``
@@ -132,8 +141,8 @@ def carry_normals(
     if interpolation not in CARRIED_INTERPOLATIONS:
         raise ValueError(f"cannot carry {interpolation!r} normals; "
                          f"expected one of {CARRIED_INTERPOLATIONS}")
-    want = {"vertex": topo.n_vertices, "varying": topo.n_vertices, "uniform": topo.n_faces,
-            "faceVarying": topo.face_vertex_indices.size}[interpolation]
+    want = normals_count(interpolation, topo.n_vertices, topo.n_faces,
+                         topo.face_vertex_indices.size)
     normals = np.asarray(normals)
     if normals.shape != (want, 3):
         raise ValueError(f"{interpolation} normals need shape ({want}, 3), got {normals.shape}")
@@ -160,16 +169,16 @@ def carry_normals(
     faces, fslot = _slots(around)
     corners = np.flatnonzero(around[cface])
     verts, vslot = _slots(touched)
+    v = vslot[idx[at]]  # each corner's vertex among the touched
     n_ab = []
     for pts in (before, after):
         fva = _vector_areas_of(pts, topo, corners, fslot[cface[corners]], faces.size)
         fva = fva[fslot[cface[at]]]
         acc = np.empty((verts.size, 3))
         for c in range(3):
-            acc[:, c] = np.bincount(vslot[idx[at]], weights=fva[:, c], minlength=verts.size)
+            acc[:, c] = np.bincount(v, weights=fva[:, c], minlength=verts.size)
         n_ab.append(_unit(acc))
     if interpolation == "faceVarying":
-        v = vslot[idx[at]]
         out[at] = rotate_between(normals[at], n_ab[0][v], n_ab[1][v]).astype(out.dtype)
     else:
         out[verts] = rotate_between(normals[verts], *n_ab).astype(out.dtype)

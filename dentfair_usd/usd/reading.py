@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 from pxr import Sdf, Tf, Usd, UsdGeom
 
+from ..core.normals import normals_count
 from ..core.options import DentFairOptions
 from ..frames import format_frames
 from .errors import DentFairInputError
@@ -293,11 +294,6 @@ def _authored_normals(prim: Usd.Prim) -> tuple[Usd.Attribute | None, str, bool]:
     return None, "", False
 
 
-def _normals_count(interpolation: str, n_points: int, n_faces: int, n_corners: int) -> int | None:
-    return {"vertex": n_points, "varying": n_points, "faceVarying": n_corners,
-            "uniform": n_faces}.get(interpolation)
-
-
 def plan_normals(prim: Usd.Prim, t: float | None, n_points: int, n_faces: int, n_corners: int,
                  carry: bool = True) -> tuple[str | None, str | None, str]:
     """Decide what becomes of the mesh's authored normals: ``(attribute name to carry or
@@ -313,7 +309,7 @@ def plan_normals(prim: Usd.Prim, t: float | None, n_points: int, n_faces: int, n
     if indexed:
         return None, interp, (f"{name} ({interp}) is indexed: kept as authored, so its shading "
                               "does not follow the fix")
-    want = _normals_count(interp, n_points, n_faces, n_corners)
+    want = normals_count(interp, n_points, n_faces, n_corners)
     value = attr.Get(time_code(t))
     if want is None or value is None or len(value) != want:
         why = (f"{interp} interpolation" if want is None else
@@ -328,7 +324,7 @@ def read_normals(prim: Usd.Prim, name: str, interpolation: str, t: float | None,
     """The authored normals ``name`` at ``t`` as (M, 3) float32, their count checked against
     ``interpolation``."""
     value = prim.GetAttribute(name).Get(time_code(t))
-    want = _normals_count(interpolation, n_points, n_faces, n_corners)
+    want = normals_count(interpolation, n_points, n_faces, n_corners)
     got = 0 if value is None else len(value)
     if got != want:
         raise DentFairInputError(
@@ -349,8 +345,9 @@ def _same_topology(prim: Usd.Prim, t: float | None, ref: tuple[np.ndarray, np.nd
     return all(np.array_equal(a, b) for a, b in zip(read_topology(prim, t), ref, strict=True))
 
 
-def _check_topology(prim: Usd.Prim, times: list[float | None], file: str) -> tuple[int, int]:
-    """Topology must not vary over ``times``; returns ``(n_points, n_faces)``."""
+def _check_topology(prim: Usd.Prim, times: list[float | None],
+                    file: str) -> tuple[int, int, int]:
+    """Topology must not vary over ``times``; returns ``(n_points, n_faces, n_corners)``."""
     mesh = UsdGeom.Mesh(prim)
     path = str(prim.GetPath())
     counts, indices = read_topology(prim, times[0])
@@ -381,7 +378,7 @@ def _check_topology(prim: Usd.Prim, times: list[float | None], file: str) -> tup
             f"{n_points} points",
             file=file, prim=path, frame=_fr(times[0]),
         )
-    return n_points, int(counts.size)
+    return n_points, int(counts.size), int(indices.size)
 
 
 def _fmt(t: float | None) -> str:
@@ -429,8 +426,7 @@ def plan_mesh(
                 f"--frames {format_frames(frames)} names no authored frame; points has samples "
                 f"at {format_frames(samples)}", file=file, prim=path,
             )
-    n_points, n_faces = _check_topology(prim, times, file)
-    n_corners = len(read_topology(prim, times[0])[1])
+    n_points, n_faces, n_corners = _check_topology(prim, times, file)
     normals, normals_interp, normals_note = plan_normals(prim, times[0], n_points, n_faces,
                                                          n_corners, carry_normals)
     pv = _envelope_primvar(prim, file)

@@ -33,6 +33,7 @@ __all__ = [
     "atomic_export",
     "write_composed_stage",
     "copy_override_layers",
+    "open_layer",
 ]
 
 # Attributes a chunk may hold, and merge joins.
@@ -287,21 +288,25 @@ def write_composed_stage(path: str, override_path: str, input_stage: Usd.Stage) 
     return path
 
 
+def open_layer(path: str) -> Sdf.Layer:
+    """Open a layer file; a file USD cannot read is an input error naming it."""
+    try:
+        lay = Sdf.Layer.FindOrOpen(path)
+    except Tf.ErrorException:
+        lay = None
+    if lay is None:
+        raise DentFairInputError("not a readable USD layer", file=path)
+    return lay
+
+
 def copy_override_layers(sources: list[str], path: str, flush_bytes: int = DEFAULT_FLUSH_BYTES,
                          custom_layer_data: dict[str, Any] | None = None) -> str:
     """Join override layers (frame chunks) into one, streaming samples through a flushed
     ``.usdc`` so memory stays flat. Every source must hold only ``over`` specs with ``points``
-    samples; the same sample time in two sources is an error, as is a differing
-    ``timeCodesPerSecond``. Time codes span the union of the sources."""
-    layers = []
-    for src in sources:
-        try:
-            lay = Sdf.Layer.FindOrOpen(src)
-        except Tf.ErrorException:
-            lay = None
-        if lay is None:
-            raise DentFairInputError("not a readable USD layer", file=src)
-        layers.append(lay)
+    (and authored normals') samples; the same attribute's sample time in two sources is an
+    error, as is a differing ``timeCodesPerSecond``. Time codes span the union of the
+    sources."""
+    layers = [open_layer(src) for src in sources]
     first = layers[0]
     for src, lay in zip(sources[1:], layers[1:], strict=True):
         if lay.timeCodesPerSecond != first.timeCodesPerSecond:

@@ -219,7 +219,7 @@ def inspect(input: str, as_json: bool) -> None:
         from pxr import UsdGeom
 
         from .usd.errors import DentFairInputError
-        from .usd.reading import open_stage, read_envelope
+        from .usd.reading import authored_normals, open_stage, read_envelope
         from .usd.schema import has_api, read_schema_settings
 
         stage = open_stage(input)
@@ -245,6 +245,11 @@ def inspect(input: str, as_json: bool) -> None:
                                    "full": float((env >= 1).mean()) if n else 0.0}
             except DentFairInputError as exc:
                 row["envelope"] = {"error": exc.message}
+            attr, interp, indexed = authored_normals(prim)
+            if attr is not None:
+                row["normals"] = {"attribute": attr.GetName(), "interpolation": interp,
+                                  "indexed": indexed,
+                                  "time_samples": attr.GetNumTimeSamples()}
             rows.append(row)
         return rows
 
@@ -267,6 +272,11 @@ def inspect(input: str, as_json: bool) -> None:
         else:
             click.echo(f"  envelope: {100 * env['painted']:.1f}% of points painted, "
                        f"{100 * env['full']:.1f}% at full strength")
+        if "normals" in r:
+            nr = r["normals"]
+            click.echo(f"  normals: {nr['attribute']} ({nr['interpolation']}"
+                       f"{', indexed' if nr['indexed'] else ''}), {nr['time_samples']} time "
+                       "sample(s)")
         if r["settings"]:
             click.echo("  settings: " + ", ".join(f"{k}={v}" for k, v in r["settings"].items()))
 

@@ -380,6 +380,8 @@ def test_authored_normals_turn_with_the_fix(tmp_path, kind):
     for t in (1001.0, 1003.0):
         assert np.asarray(other.QueryTimeSample(ap, t)).tobytes() == \
             np.asarray(layer.QueryTimeSample(ap, t)).tobytes()
+    res = run("inspect", src)
+    assert res.exit_code == 0 and f"normals: {name} ({kind}), 4 time sample(s)" in res.output
     keep = tmp_path / "keep.usdc"
     res = run("fix", src, "-o", keep, "--normals", "keep", *FAST)
     assert res.exit_code == 0 and "kept as authored (--normals keep)" in res.output

@@ -32,6 +32,7 @@ __all__ = [
     "read_envelope",
     "read_topology",
     "read_normals",
+    "authored_normals",
     "FrameReader",
 ]
 
@@ -280,7 +281,7 @@ def read_envelope(prim: Usd.Prim, t: float | None, n_points: int, file: str) -> 
     return env
 
 
-def _authored_normals(prim: Usd.Prim) -> tuple[Usd.Attribute | None, str, bool]:
+def authored_normals(prim: Usd.Prim) -> tuple[Usd.Attribute | None, str, bool]:
     """``(attribute, interpolation, indexed)`` of the normals that shade the mesh:
     ``primvars:normals`` if authored (it wins over ``normals``), else ``normals``; ``None``
     when neither has a value."""
@@ -300,7 +301,7 @@ def plan_normals(prim: Usd.Prim, t: float | None, n_points: int, n_faces: int, n
     None, its interpolation, a note)``. They are carried (turned with the fix) unless
     ``carry`` is off, they are indexed (one value shared by several vertices cannot turn two
     ways), their interpolation is ``constant``, or their count does not fit it."""
-    attr, interp, indexed = _authored_normals(prim)
+    attr, interp, indexed = authored_normals(prim)
     if attr is None:
         return None, None, ""
     name = attr.GetName()

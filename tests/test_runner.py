@@ -68,6 +68,35 @@ def test_dask_missing_or_unreachable_is_an_input_error(tmp_path):
     assert not (tmp_path / "o.usdc").exists()
 
 
+def test_a_dask_cluster_writes_the_same_bytes_as_one_process(tmp_path):
+    """``--scheduler``: a local Dask cluster of two worker processes (each opens the stage by
+    path and registers the schema itself) writes what one process writes, on a noisy mesh
+    (temporal window, context samples) with authored normals."""
+    from distributed import LocalCluster
+    from pxr import Sdf
+
+    from dentfair_usd.core import cases
+
+    src = write_mesh_stage(tmp_path / "shot.usda", case=cases.make_case("neck_tri_noisy"),
+                           frames=8, normals="vertex")
+    here = run_fix(FixRequest(input=str(src), output=str(tmp_path / "here.usdc"),
+                              frames=[1002.0, 1003.0, 1004.0]))
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        there = run_fix(FixRequest(input=str(src), output=str(tmp_path / "dask.usdc"),
+                                   frames=[1002.0, 1003.0, 1004.0],
+                                   scheduler=cluster.scheduler_address))
+    assert there.frames == here.frames == 3
+    a, b = (Sdf.Layer.FindOrOpen(str(tmp_path / f)) for f in ("here.usdc", "dask.usdc"))
+    for name in ("points", "normals"):
+        ap = Sdf.Path(PRIM + "." + name)
+        assert a.ListTimeSamplesForPath(ap) == b.ListTimeSamplesForPath(ap) == [1002, 1003, 1004]
+        for t in a.ListTimeSamplesForPath(ap):
+            assert np.asarray(a.QueryTimeSample(ap, t)).tobytes() == \
+                np.asarray(b.QueryTimeSample(ap, t)).tobytes()
+    assert [r["n_seeds"] for r in there.stats[PRIM]] == [r["n_seeds"] for r in here.stats[PRIM]]
+
+
 class _Done:
     def __init__(self, value):
         self.value = value

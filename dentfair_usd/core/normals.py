@@ -119,8 +119,9 @@ def carry_normals(
 
     Each normal is rotated by the smallest rotation taking the area-weighted normal of
     ``before`` to that of ``after`` at its vertex (at its face for ``uniform``), so a custom
-    or smoothed normal keeps its offset from the geometric one and the dent's shading goes
-    with the dent. Normals the change does not reach (no moved vertex on any face around
+    or smoothed normal keeps its angle to the geometric one and the dent's shading goes
+    with the dent (the tilt's direction may turn about the normal where the surface twists;
+    a fix's turns are small). Normals the change does not reach (no moved vertex on any face around
     them) come back bit for bit; the cost follows the moved region, not the mesh.
 
     Parameters

@@ -173,17 +173,7 @@ class OverrideWriter:
 
     def set_points(self, mesh_path: str, t: float | None, points: np.ndarray) -> None:
         """Author ``points`` ((N, 3) float32) at time ``t`` (``None``: the default value)."""
-        pts = np.ascontiguousarray(points, dtype=np.float32)
-        value = Vt.Vec3fArray.FromNumpy(pts)
-        apath = self._attr[mesh_path]
-        with Sdf.ChangeBlock():
-            if t is None:
-                self.layer.GetAttributeAtPath(apath).default = value
-            else:
-                self.layer.SetTimeSample(apath, float(t), value)
-        self._pending += pts.nbytes
-        if self._pending >= self.flush_bytes:
-            self.flush()
+        self._set(self._attr[mesh_path], t, points)
 
     def set_normals(self, mesh_path: str, name: str, t: float | None,
                     normals: np.ndarray) -> None:
@@ -191,17 +181,22 @@ class OverrideWriter:
         at time ``t``; the spec is made on first use, without interpolation metadata (the
         input's holds)."""
         apath = Sdf.Path(mesh_path).AppendProperty(name)
-        value = Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(normals, dtype=np.float32))
+        if not self.layer.GetAttributeAtPath(apath):
+            Sdf.AttributeSpec(self.layer.GetPrimAtPath(mesh_path), name,
+                              Sdf.ValueTypeNames.Normal3fArray)
+        self._set(apath, t, normals)
+
+    def _set(self, apath: Sdf.Path, t: float | None, values: np.ndarray) -> None:
+        """Author (M, 3) ``values`` on the attribute spec ``apath`` at ``t`` (``None``: its
+        default), and flush once ``flush_bytes`` of new samples are pending."""
+        arr = np.ascontiguousarray(values, dtype=np.float32)
+        value = Vt.Vec3fArray.FromNumpy(arr)
         with Sdf.ChangeBlock():
-            spec = self.layer.GetAttributeAtPath(apath)
-            if not spec:
-                spec = Sdf.AttributeSpec(self.layer.GetPrimAtPath(mesh_path), name,
-                                         Sdf.ValueTypeNames.Normal3fArray)
             if t is None:
-                spec.default = value
+                self.layer.GetAttributeAtPath(apath).default = value
             else:
                 self.layer.SetTimeSample(apath, float(t), value)
-        self._pending += normals.size * 4
+        self._pending += arr.nbytes
         if self._pending >= self.flush_bytes:
             self.flush()
 
@@ -336,7 +331,7 @@ def copy_override_layers(sources: list[str], path: str, flush_bytes: int = DEFAU
                     f"holds {apath.name!r}; only points and normals overrides merge",
                     file=sources[k], prim=str(apath.GetPrimPath()))
             lay = layers[k]
-            mp = str(apath.GetPrimPath())
+            mp, key = str(apath.GetPrimPath()), str(apath)
             spec = lay.GetAttributeAtPath(apath)
 
             def put(t: float | None, value: Any, mp: str = mp, name: str = apath.name) -> None:
@@ -346,17 +341,16 @@ def copy_override_layers(sources: list[str], path: str, flush_bytes: int = DEFAU
                     w.set_normals(mp, name, t, np.asarray(value))
 
             if spec.HasDefaultValue():
-                if (str(apath), None) in seen:
-                    raise DentFairInputError(
-                        f"default {apath.name} also in {seen[(str(apath), None)]}",
-                        file=sources[k], prim=mp)
-                seen[(str(apath), None)] = sources[k]
+                if (key, None) in seen:
+                    raise DentFairInputError(f"default {apath.name} also in {seen[(key, None)]}",
+                                             file=sources[k], prim=mp)
+                seen[(key, None)] = sources[k]
                 put(None, spec.default)
             for t in lay.ListTimeSamplesForPath(apath):
-                if (str(apath), t) in seen:
+                if (key, t) in seen:
                     raise DentFairInputError(
-                        f"{apath.name} sample also in {seen[(str(apath), t)]}; chunks overlap",
+                        f"{apath.name} sample also in {seen[(key, t)]}; chunks overlap",
                         file=sources[k], prim=mp, frame=t)
-                seen[(str(apath), t)] = sources[k]
+                seen[(key, t)] = sources[k]
                 put(t, lay.QueryTimeSample(apath, t))
         return w.commit(custom_layer_data)

@@ -44,3 +44,14 @@ def test_wave_cases_keep_the_wrinkle_inside_the_envelope(bench):
     r = bench.score(case)
     assert r["ideal"] < 1e-12 and r["outside"] == 0.0
     assert r["dentfair"] < 0.1 < r["laplacian"] < r["taubin"]
+
+
+@pytest.mark.parametrize("curvature", [0.5, 1.5])
+def test_a_wrinkle_across_a_steep_wave_takes_the_fill_that_follows_its_curvature(bench,
+                                                                                  curvature):
+    """On these two quad waves the first-difference judge preferred the biharmonic fill
+    (0.168 and 0.435); the order-3 fill turns its curvature far less sharply at the fill's
+    edge and is kept (curvature_kinks)."""
+    case = bench.wave(triangles=False, wavelength=1.5, curvature=curvature, sigma=0.12,
+                      angle=1.0)
+    assert bench.score(case)["dentfair"] < 0.1

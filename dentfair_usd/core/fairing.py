@@ -646,6 +646,27 @@ def curvature_roughness(points: np.ndarray, topo: MeshTopology, free: np.ndarray
     return float(np.sum((mean[e[:, 0]] - mean[e[:, 1]]) ** 2))
 
 
+def curvature_kinks(points: np.ndarray, topo: MeshTopology, free: np.ndarray) -> float:
+    """How sharply a filled surface's curvature turns over and around the fill: sum of the
+    squared umbrella Laplacian of the mean curvature (quadric fit) at the vertices of the edges
+    touching the free vertices.
+
+    :func:`curvature_roughness`'s second difference. Where the surroundings' curvature varies
+    (a wave), their own change across the fill counts against every fill in the first
+    difference, most against one that follows it; the second difference is near zero along a
+    steady change and large where a fill's curvature stops following it at the fill's edge.
+    """
+    edges, adj = topo.edges, topo.adjacency
+    touch = free[edges[:, 0]] | free[edges[:, 1]]
+    verts = np.unique(edges[touch])
+    ring = np.union1d(verts, adj[verts].indices)
+    k1, k2, _, _ = principal_curvatures(points, topo, vertex_normals(points, topo), ring)
+    mean = np.zeros(topo.n_vertices)
+    mean[ring] = 0.5 * (k1 + k2)
+    lap = mean[verts] - (adj[verts] @ mean) / topo.degree[verts]
+    return float(np.sum(lap**2))
+
+
 def fill_scores(
     candidates: list[np.ndarray], points: np.ndarray, topo: MeshTopology, free: np.ndarray,
     bound: float,
@@ -1298,6 +1319,13 @@ def converged_fill(
         scores += fill_scores(candidates[2:], reference, sub, free, bound)
         if triharmonic is not None:  # it must be clearly the more even
             scores[triharmonic] *= 1.0 + HIGHER_ORDER_MARGIN
+        best = int(np.argmin(scores))
+        if (triharmonic is not None and best != triharmonic
+                and np.isfinite(scores[triharmonic])
+                and curvature_kinks(candidates[triharmonic], sub, free)
+                < HIGHER_ORDER_KINKS * curvature_kinks(candidates[best], sub, free)):
+            best = triharmonic
+        return Fill(candidates[best])
     return Fill(candidates[int(np.argmin(scores))])
 
 
@@ -1317,6 +1345,12 @@ EVEN_FILL = 0.003
 # the triharmonic fill is 2.7-4.3 % lower on every frame.
 VARYING_CURVATURE = 0.01
 HIGHER_ORDER_MARGIN = 0.02
+# ... or where its curvature turns at most this fraction as sharply (:func:`curvature_kinks`)
+# as the chosen fill's, which the first difference misjudges on a wave (it counts the wave's
+# own change of curvature). On the sweep's clean waves the order-3 fill scored 0.20-0.46 of
+# the chosen fill's kinks where it was the better by 0.03-0.35 (the two quad waves at 0.168
+# and 0.435 -> 0.025 and 0.082), and 0.52-1.16 wherever it was not; triangles 0.56-0.97.
+HIGHER_ORDER_KINKS = 0.5
 
 
 def _denoises(points: np.ndarray, sub: MeshTopology, normals: np.ndarray, n_region: int,

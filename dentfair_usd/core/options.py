@@ -63,7 +63,8 @@ class DentFairOptions:
         also two isotropic curvature fills (carrying the operator's own curvature and the
         quadric fit's) and, where the fitted curvature around the dent varies (a wave), the
         isotropic triharmonic fill; it keeps the one whose mean curvature varies least over the
-        fill (the triharmonic one only if clearly, by 2 %). On a denoised region (see
+        fill (the triharmonic one only if clearly, by 2 %, or if its curvature turns at most
+        half as sharply at the fill's edge as the kept fill's). On a denoised region (see
         ``denoise``) it takes the anisotropic biharmonic fill, since residual noise misleads
         that judge.
     envelope_sweeps : int >= 1

@@ -386,6 +386,23 @@ def test_curvature_fill_hold_moves_between_free_and_fixed():
     assert moves[2] < 1e-6 * free_move
 
 
+def test_curvature_kinks_spare_a_steady_change_of_curvature():
+    """A fill's curvature that changes steadily (as a wave's does) has large first differences
+    but no second ones; a step of curvature (a fill that stops following it) has both."""
+    from dentfair_usd.core.fairing import curvature_kinks, curvature_roughness
+
+    p, c, i = synthetic.sheet(41, 41, 2.0)
+    topo = MeshTopology(len(p), c, i)
+    x = p[:, 0]
+    free = np.abs(x) < 0.3
+    steady, step = p.copy(), p.copy()
+    steady[:, 2] = 0.3 * x**3  # mean curvature linear in x
+    step[:, 2] = 0.15 * np.maximum(x, 0.0) ** 2  # mean curvature 0, then 0.15
+    assert curvature_roughness(steady, topo, free) > 2.0 * curvature_roughness(step, topo, free)
+    assert curvature_kinks(steady, topo, free) < 0.01 * curvature_kinks(step, topo, free)
+    assert curvature_kinks(p, topo, free) == pytest.approx(0.0, abs=1e-20)
+
+
 def test_fill_scores_prefer_the_even_fill_and_drop_diverging_ones():
     from dentfair_usd.core.fairing import fill_scores, move_bound
 
@@ -799,11 +816,15 @@ def test_auto_reads_the_surface_curvature_as_its_own_fit_would(monkeypatch):
     np.testing.assert_array_equal(with_surface, again)
 
 
-@pytest.mark.parametrize("tri_score, kept", [(0.495, "isotropic"), (0.48, "triharmonic")])
+@pytest.mark.parametrize("tri_score, tri_kinks, kept", [
+    (0.495, 1.0, "isotropic"), (0.48, 1.0, "triharmonic"),
+    (0.495, 0.45, "triharmonic"), (0.495, 0.55, "isotropic"),
+])
 def test_auto_keeps_the_triharmonic_fill_only_when_clearly_more_even(monkeypatch, tri_score,
-                                                                       kept):
+                                                                       tri_kinks, kept):
     """Scores within HIGHER_ORDER_MARGIN (1 % lower here) keep the lower-order fill; 4 % lower
-    takes the triharmonic one."""
+    takes the triharmonic one. So do kinks below HIGHER_ORDER_KINKS (0.5) of the kept fill's,
+    whatever the scores; 0.55 of them do not."""
     from dentfair_usd.core import cases
     from dentfair_usd.core import fairing as fairing_module
     from dentfair_usd.core.options import DentFairOptions
@@ -821,6 +842,8 @@ def test_auto_keeps_the_triharmonic_fill_only_when_clearly_more_even(monkeypatch
     answers = iter([[1.0, 0.5], [0.6, 0.6, tri_score]])
     monkeypatch.setattr(fairing_module, "solve_fairing", recording_solve)
     monkeypatch.setattr(fairing_module, "fill_scores", lambda *a, **k: next(answers))
+    monkeypatch.setattr(fairing_module, "curvature_kinks",
+                        lambda points, *a: tri_kinks if points is fills["triharmonic"] else 1.0)
     monkeypatch.setattr(fairing_module, "converged_fill",
                         lambda *a: kept_fill.append(fill(*a)) or kept_fill[-1])
     case = cases.make_case("wavy_quad")

@@ -11,7 +11,9 @@ from __future__ import annotations
 import re
 from collections.abc import Iterable
 
-__all__ = ["parse_frames", "format_frames", "format_frame"]
+import numpy as np
+
+__all__ = ["parse_frames", "format_frames", "format_frame", "samples_for_frames"]
 
 _NUM = r"-?\d+(?:\.\d+)?"
 _ITEM = re.compile(rf"^(?P<a>{_NUM})(?:-(?P<b>{_NUM})(?:x(?P<s>\d+(?:\.\d+)?))?)?$")
@@ -62,6 +64,41 @@ def parse_frames(text: str) -> list[float]:
             raise ValueError(f"frame list {text!r} names more than {MAX_FRAMES} frames")
         out.update(a + i * step for i in range(n))
     return sorted(out)
+
+
+def samples_for_frames(samples: Iterable[float], frames: Iterable[float]) -> list[float]:
+    """The authored time samples that requested frames select, ascending.
+
+    A whole frame ``F`` takes every sample in ``[F - 0.5, F + 0.5)``: its own and the
+    sub-frame samples of a motion-blurred cache around it (``1000.75, 1001, 1001.25`` for
+    ``1001``), so farm chunks ``1001-1010``, ``1011-1020`` between them take every sample once.
+    A fractional time code (``1001.25``) takes only the sample at it.
+
+    Parameters
+    ----------
+    samples : iterable of float
+        The attribute's authored time samples.
+    frames : iterable of float
+        From :func:`parse_frames`.
+
+    Returns
+    -------
+    list of float
+        The selected samples; empty if none is selected.
+    """
+    s = np.unique(np.asarray(list(samples), dtype=np.float64))
+    f = np.unique(np.asarray(list(frames), dtype=np.float64))
+    whole = f == np.round(f)
+    # The frame a sample belongs to: floor(t + 0.5) puts F + 0.5 in frame F + 1.
+    keep = np.isin(np.floor(s + 0.5), f[whole])
+    codes = f[~whole]
+    if codes.size and s.size:
+        # A stepped range's codes carry rounding (1001 + 3 * 0.1): match to 1e-6 of a frame.
+        i = np.clip(np.searchsorted(codes, s), 1, codes.size) - 1
+        near = np.minimum(np.abs(codes[i] - s),
+                          np.abs(codes[np.minimum(i + 1, codes.size - 1)] - s))
+        keep |= near <= 1e-6
+    return [float(t) for t in s[keep]]
 
 
 def format_frame(t: float) -> str:

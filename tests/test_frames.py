@@ -1,6 +1,6 @@
 import pytest
 
-from dentfair_usd.frames import format_frames, parse_frames
+from dentfair_usd.frames import format_frames, parse_frames, samples_for_frames
 
 
 @pytest.mark.parametrize(
@@ -45,3 +45,26 @@ def test_format_compresses():
     assert format_frames([1001, 1002, 1003, 1004]) == "1001-1004"
     assert format_frames([1, 3, 5, 7]) == "1-7x2"
     assert format_frames([1, 5]) == "1,5"
+
+
+def test_whole_frames_take_their_sub_frame_samples():
+    samples = [1000.75, 1001, 1001.25, 1001.5, 1001.75, 1002, 1002.25, 1003]
+    # Each frame owns [F - 0.5, F + 0.5): 1001.5 belongs to 1002.
+    assert samples_for_frames(samples, [1001]) == [1000.75, 1001, 1001.25]
+    assert samples_for_frames(samples, [1002]) == [1001.5, 1001.75, 1002, 1002.25]
+    # Chunks of whole frames take every sample exactly once between them.
+    first, second = samples_for_frames(samples, [1001]), samples_for_frames(samples, [1002, 1003])
+    assert sorted(first + second) == samples and not set(first) & set(second)
+    assert samples_for_frames(samples, parse_frames("1001-1003x2")) == [1000.75, 1001, 1001.25,
+                                                                         1003]
+    assert samples_for_frames(samples, [1005]) == []
+    assert samples_for_frames([], [1001]) == []
+
+
+def test_fractional_time_codes_take_only_their_own_sample():
+    samples = [1001.0, 1001.1, 1001.2, 1001.3, 1001.5]
+    assert samples_for_frames(samples, [1001.25]) == []
+    assert samples_for_frames(samples, [1001.5]) == [1001.5]
+    # A stepped range's codes carry rounding (1001 + 3 * 0.1 != 1001.3) and still match.
+    codes = parse_frames("1001.1-1001.3x0.1")
+    assert samples_for_frames(samples, codes) == [1001.1, 1001.2, 1001.3]

@@ -17,7 +17,7 @@ from pxr import Sdf, Tf, Usd, UsdGeom
 
 from ..core.normals import normals_count
 from ..core.options import DentFairOptions
-from ..frames import format_frames
+from ..frames import format_frames, samples_for_frames
 from .errors import DentFairInputError
 from .schema import ENVELOPE_PRIMVAR, SCHEMA_NAME, has_api, read_schema_settings
 
@@ -71,6 +71,11 @@ class MeshPlan:
     normals_interpolation : str, optional
     normals_note : str
         What happens to the mesh's authored normals, for the record and the summary.
+    coverage_note : str
+        For a run of some of the authored samples: how many are left out, and that over the
+        input alone USD shows the layer's samples there (a stronger layer's samples win at
+        every time: interpolated between them, held past its first and last); empty when
+        every sample is processed.
     """
 
     path: str
@@ -85,6 +90,7 @@ class MeshPlan:
     normals: str | None = None
     normals_interpolation: str | None = None
     normals_note: str = ""
+    coverage_note: str = ""
 
 
 def open_stage(path: str | os.PathLike) -> Usd.Stage:
@@ -420,13 +426,20 @@ def plan_mesh(
                 f"--frames {format_frames(frames)} names no authored frame: points has no time "
                 "samples (run without --frames to fix its default value)", file=file, prim=path,
             )
-        authored = set(samples)
-        times = [t for t in frames if t in authored]
+        times = samples_for_frames(samples, frames)
         if not times:
             raise DentFairInputError(
                 f"--frames {format_frames(frames)} names no authored frame; points has samples "
                 f"at {format_frames(samples)}", file=file, prim=path,
             )
+    chosen = set(times)
+    left_out = [t for t in samples if t not in chosen]
+    coverage = "" if not left_out else (
+        f"{len(left_out)} of the {len(samples)} authored samples (from "
+        f"{format_frames(left_out[:1])} to {format_frames(left_out[-1:])}) are not in the "
+        "layer: over the input alone, USD shows the layer's own samples there (interpolated "
+        "between them, held past the first and last); merge it with the layers of the other "
+        "frames")
     n_points, n_faces, n_corners = _check_topology(prim, times, file)
     normals, normals_interp, normals_note = plan_normals(prim, times[0], n_points, n_faces,
                                                          n_corners, carry_normals)
@@ -466,6 +479,7 @@ def plan_mesh(
         normals=normals,
         normals_interpolation=normals_interp,
         normals_note=normals_note,
+        coverage_note=coverage,
     )
 
 

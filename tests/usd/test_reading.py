@@ -74,6 +74,22 @@ def test_left_handed_orientation(tmp_path):
 def test_frames_intersect_authored_samples(stage_path):
     (plan,) = plan_meshes(open_stage(stage_path), frames=[1000.0, 1002.0, 1004.0, 1010.0])
     assert plan.times == (1002.0, 1004.0)
+    assert plan.coverage_note.startswith("2 of the 4 authored samples (from 1001 to 1003)")
+    assert plan_meshes(open_stage(stage_path))[0].coverage_note == ""
+
+
+def test_a_whole_frame_takes_its_sub_frame_samples(tmp_path):
+    """A motion-blurred cache: ``--frames 1002`` is the frame's samples from 1001.5 up to
+    1002.5 (``frames.samples_for_frames``), not the sample at 1002 alone."""
+    path = write_mesh_stage(tmp_path / "s.usda")
+    stage = open_stage(path)
+    attr = stage.GetPrimAtPath("/World/Geo/Body").GetAttribute("points")
+    for t in (1001.5, 1001.75, 1002.25, 1002.5):
+        attr.Set(attr.Get(1002.0), t)
+    (plan,) = plan_meshes(stage, frames=[1002.0])
+    assert plan.times == (1001.5, 1001.75, 1002.0, 1002.25)
+    (plan,) = plan_meshes(stage, frames=[1002.25])
+    assert plan.times == (1002.25,)
 
 
 def test_reads_through_composition(tmp_path):

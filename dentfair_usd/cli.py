@@ -202,6 +202,8 @@ def fix(input: str, output: str, prims: tuple[str, ...], frames: str | None,
                    f"largest correction {max(r['max_correction'] for r in rows):.5g}")
         if mesh in summary.normals:
             click.echo(f"    normals: {summary.normals[mesh]}")
+        if mesh in summary.coverage:
+            click.echo(f"    note: {summary.coverage[mesh]}")
     click.echo(f"Override layer: {summary.output}")
     if summary.composed:
         click.echo(f"Composed stage: {summary.composed}")

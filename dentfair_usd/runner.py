@@ -129,6 +129,7 @@ class FixSummary:
     settings: dict[str, dict[str, Any]]
     seconds: float
     normals: dict[str, str] = field(default_factory=dict)  # mesh -> what became of its normals
+    coverage: dict[str, str] = field(default_factory=dict)  # mesh -> samples left out, if any
 
     @property
     def max_correction(self) -> float:
@@ -588,7 +589,8 @@ def _fix(req: FixRequest, pool: _LocalPool | None, progress: ProgressFn | None,
 
         write_report(req.report_dir, input_path, output, stats, settings)
     return FixSummary(req.input, output, composed, req.report_dir, len(written), stats,
-                      settings, time.perf_counter() - t0, normals)
+                      settings, time.perf_counter() - t0, normals,
+                      {p.path: p.coverage_note for p in plans if p.coverage_note})
 
 
 class _NormalsCarrier:

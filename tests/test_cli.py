@@ -279,8 +279,13 @@ def test_merge_chunks_equals_one_run(tmp_path):
     from pxr import Sdf
 
     src = write_mesh_stage(tmp_path / "shot.usda", frames=5)
-    assert run("fix", src, "-o", tmp_path / "all.usdc", *FAST).exit_code == 0
-    assert run("fix", src, "-o", tmp_path / "a.usdc", "--frames", "1001-1002", *FAST).exit_code == 0
+    res = run("fix", src, "-o", tmp_path / "all.usdc", *FAST)
+    assert res.exit_code == 0 and "note:" not in res.output
+    res = run("fix", src, "-o", tmp_path / "a.usdc", "--frames", "1001-1002", *FAST)
+    # A chunk says what it leaves out, and what USD shows there over the input alone.
+    assert res.exit_code == 0
+    assert "note: 3 of the 5 authored samples (from 1003 to 1005) are not in the layer" \
+        in res.output and "merge it" in res.output
     assert run("fix", src, "-o", tmp_path / "b.usda", "--frames", "1003-1005", *FAST).exit_code == 0
     res = run("merge", tmp_path / "a.usdc", tmp_path / "b.usda", "-o", tmp_path / "m.usdc")
     assert res.exit_code == 0, res.output

@@ -361,6 +361,32 @@ def test_temporal_window_chunks_write_what_one_run_writes(noisy_stage, tmp_path)
     assert sorted(end) == end_frames and all(end[t] == full[t] for t in end_frames)
 
 
+def test_sub_frame_chunks_write_what_one_run_writes(noisy_stage, tmp_path):
+    """The noisy neck's 9 samples as quarter frames 1001-1003 (a sublayer offset and scale):
+    whole-frame chunks take every sample once, their window's context included, and write
+    the bytes of one run."""
+    from pxr import Sdf
+
+    shot = Sdf.Layer.CreateNew(str(tmp_path / "shot.usda"))
+    shot.subLayerPaths.append(str(noisy_stage))
+    shot.subLayerOffsets[0] = Sdf.LayerOffset(1001 - 0.25 * 1001, 0.25)
+    shot.Save()
+    window = {"temporal_window": 2}
+    run_fix(FixRequest(input=shot.identifier, output=str(tmp_path / "all.usdc"),
+                       overrides=window))
+    full = _samples(tmp_path / "all.usdc")
+    assert sorted(full) == [1001 + 0.25 * k for k in range(9)]
+    got: dict[float, bytes] = {}
+    for frames, n in (([1001.0, 1002.0], 2), ([1003.0], 1)):
+        out = tmp_path / f"chunk{frames[0]:g}.usdc"
+        run_fix(FixRequest(input=shot.identifier, output=str(out), frames=frames, workers=n,
+                           overrides=window))
+        chunk = _samples(out)
+        assert not set(chunk) & set(got)
+        got.update(chunk)
+    assert got == full
+
+
 def test_temporal_window_averages_the_noisy_fill_and_reports_the_written_correction(
         noisy_stage, tmp_path):
     from pxr import Sdf

@@ -530,15 +530,17 @@ def run_fix(req: FixRequest, progress: ProgressFn | None = None) -> FixSummary:
 def _fix(req: FixRequest, pool: _LocalPool | None, progress: ProgressFn | None,
          t0: float) -> FixSummary:
     from .usd.errors import DentFairInputError
-    from .usd.reading import open_stage, plan_meshes
+    from .usd.reading import layer_files, open_stage, plan_meshes
     from .usd.writing import OverrideWriter, check_output_path, write_composed_stage
 
     stage = open_stage(req.input)
     input_path = stage.GetRootLayer().realPath or os.path.abspath(req.input)
-    output = check_output_path(req.output, inputs=[input_path])
+    used = layer_files(stage)
+    output = check_output_path(req.output, inputs=[input_path], used=used)
     composed = None
     if req.composed:
-        composed = check_output_path(req.composed, inputs=[input_path], what="--stage")
+        composed = check_output_path(req.composed, inputs=[input_path], used=used,
+                                     what="--stage")
         if composed == output:
             raise DentFairInputError("--stage must differ from the override layer (-o)",
                                      file=req.composed)

@@ -180,6 +180,10 @@ def _case(tmp_path, name):
         return good, ["--frames", "1-10"], out, ["shot.usda", PRIM, "1-10", "no authored frame"]
     if name == "output_is_input":
         return good, [], good, ["shot.usda", "is the input"]
+    if name == "output_is_sublayer":  # the cache under the shot: writing it would lose it
+        shot = tmp_path / "over.usda"
+        shot.write_text(f'#usda 1.0\n(\n    subLayers = [@{good.name}@]\n)\n')
+        return shot, [], good, ["shot.usda", "a layer the input stage is composed of"]
     if name == "unwritable":
         return good, [], _blocked(tmp_path), ["plain_file", "is a file"]
     raise AssertionError(name)
@@ -190,18 +194,16 @@ def _case(tmp_path, name):
                                   "nan_points", "nan_envelope", "negative_index",
                                   "bad_frame_normals",
                                   "frames_syntax", "frames_none",
-                                  "output_is_input", "unwritable"])
+                                  "output_is_input", "output_is_sublayer", "unwritable"])
 def test_bad_input_exits_2_and_leaves_nothing(tmp_path, name):
     src, extra, out, words = _case(tmp_path, name)
-    before = {p for p in tmp_path.rglob("*")}
-    digest = _sha(src) if Path(src).is_file() else None
+    before = {p: _sha(p) if p.is_file() else None for p in tmp_path.rglob("*")}
     res = run("fix", src, "-o", out, "--stage", tmp_path / "out" / "comp.usda", *extra, *FAST)
     assert res.exit_code == 2, res.output
     for w in words:
         assert w in res.output, (w, res.output)
-    assert {p for p in tmp_path.rglob("*")} == before  # no output file, no temp file, no folder
-    if digest:
-        assert _sha(src) == digest
+    # No output file, no temp file, no folder, and every file as it was.
+    assert {p: _sha(p) if p.is_file() else None for p in tmp_path.rglob("*")} == before
 
 
 def test_internal_failure_exits_1(tmp_path, monkeypatch):
@@ -260,6 +262,11 @@ def test_setup_then_fix(tmp_path):
     assert res.exit_code == 0 and "[DentFairAPI]" in res.output and "mode=both" in res.output
     res = run("fix", tmp_path / "shot.usda", "-o", tmp_path / "fix.usdc", *FAST)
     assert res.exit_code == 0, res.output
+    # A set-up written over a layer the stage is made of would replace it.
+    digest = _sha(src)
+    res = run("setup", tmp_path / "shot.usda", "--prim", PRIM, "-o", src)
+    assert res.exit_code == 2 and "a layer the input stage is composed of" in res.output
+    assert _sha(src) == digest
 
 
 @pytest.mark.parametrize("sphere, words", [

@@ -9,7 +9,7 @@ import numpy as np
 from pxr import Sdf, Usd, UsdGeom, Vt
 
 from .errors import DentFairInputError
-from .reading import open_stage, read_points, select_meshes
+from .reading import layer_files, open_stage, read_points, select_meshes
 from .schema import ENVELOPE_PRIMVAR, apply_api, author_schema_settings
 from .writing import atomic_export, check_output_path
 
@@ -43,7 +43,7 @@ def run_setup(
         raise DentFairInputError(f"--sphere radius must be > 0, got {sphere[3]:g}")
     stage = open_stage(input_path)
     root_path = stage.GetRootLayer().realPath
-    out = check_output_path(output, inputs=[root_path])
+    out = check_output_path(output, inputs=[root_path], used=layer_files(stage))
     prims = select_meshes(stage, prim_paths)
     setup_layer = Sdf.Layer.CreateAnonymous(".usda")
     root = Sdf.Layer.CreateAnonymous(".usda")

@@ -24,6 +24,7 @@ from .schema import ENVELOPE_PRIMVAR, SCHEMA_NAME, has_api, read_schema_settings
 __all__ = [
     "MeshPlan",
     "open_stage",
+    "layer_files",
     "select_meshes",
     "plan_mesh",
     "plan_meshes",
@@ -91,6 +92,12 @@ class MeshPlan:
     normals_interpolation: str | None = None
     normals_note: str = ""
     coverage_note: str = ""
+
+
+def layer_files(stage: Usd.Stage) -> list[str]:
+    """The files of every layer the stage is composed of (root, sublayers, references,
+    payloads, value clips), which no output may overwrite."""
+    return sorted({layer.realPath for layer in stage.GetUsedLayers() if layer.realPath})
 
 
 def open_stage(path: str | os.PathLike) -> Usd.Stage:

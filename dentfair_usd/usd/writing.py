@@ -43,20 +43,31 @@ DEFAULT_FLUSH_BYTES = 64 << 20
 _EXTENSIONS = (".usd", ".usdc", ".usda")
 
 
-def check_output_path(path: str, *, inputs: Iterable[str] = (), what: str = "output") -> str:
-    """Validate an output path before any work: known extension, not one of ``inputs``, and a
-    parent that is (or can become) a writable folder. Returns the absolute path."""
+def _same_file(a: str, b: str) -> bool:
+    return os.path.abspath(a) == os.path.abspath(b) or (
+        os.path.exists(a) and os.path.exists(b) and os.path.samefile(a, b))
+
+
+def check_output_path(path: str, *, inputs: Iterable[str] = (), used: Iterable[str] = (),
+                      what: str = "output") -> str:
+    """Validate an output path before any work: known extension, not one of ``inputs`` nor of
+    the layers the input stage ``used`` (its sublayers, references, payloads: writing there
+    would overwrite the cache the fix reads), and a parent that is (or can become) a writable
+    folder. Returns the absolute path."""
     out = os.path.abspath(path)
     ext = os.path.splitext(out)[1].lower()
     if ext not in _EXTENSIONS:
         raise DentFairInputError(f"{what} must end in .usdc, .usda or .usd, got {ext or 'none'!r}",
                                  file=path)
     for inp in inputs:
-        same = os.path.abspath(inp) == out or (
-            os.path.exists(inp) and os.path.exists(out) and os.path.samefile(inp, out))
-        if same:
+        if _same_file(inp, out):
             raise DentFairInputError(f"{what} is the input file; it must be a different file",
                                      file=path)
+    for layer in used:
+        if _same_file(layer, out):
+            raise DentFairInputError(
+                f"{what} is {layer}, a layer the input stage is composed of (a sublayer, "
+                "reference or payload); it must be a different file", file=path)
     if os.path.isdir(out):
         raise DentFairInputError(f"{what} is a folder", file=path)
     parent = os.path.dirname(out)

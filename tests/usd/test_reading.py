@@ -8,6 +8,7 @@ from dentfair_usd.usd.reading import (
     FrameReader,
     composition_errors,
     context_samples,
+    layer_files,
     open_stage,
     plan_meshes,
     read_envelope,
@@ -243,3 +244,15 @@ def test_plan_names_the_temporal_window_context_and_stops_it_at_a_topology_chang
     assert plan.context == ()
     (plan,) = plan_meshes(open_stage(path), frames=[1004.0], overrides={"temporal_window": 3})
     assert plan.context == (1003.0,)
+
+
+def test_layer_files_are_every_file_the_stage_is_composed_of(tmp_path):
+    """Root, sublayer and referenced asset (what no output may overwrite); not the session
+    layer, which has no file."""
+    asset = write_mesh_stage(tmp_path / "asset.usda", prim="/Asset/Body")
+    (tmp_path / "cache.usda").write_text("#usda 1.0\n")
+    (tmp_path / "shot.usda").write_text(
+        '#usda 1.0\n(\n    subLayers = [@cache.usda@]\n)\n'
+        'def "Char" (\n    references = @asset.usda@</Asset>\n)\n{\n}\n')
+    files = layer_files(open_stage(tmp_path / "shot.usda"))
+    assert files == sorted(str(tmp_path / n) for n in ("shot.usda", "cache.usda", asset.name))

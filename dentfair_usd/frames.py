@@ -102,21 +102,23 @@ def samples_for_frames(samples: Iterable[float], frames: Iterable[float]) -> lis
 
 
 def format_frame(t: float) -> str:
-    """``1001.0 -> "1001"``, ``1001.5 -> "1001.5"``."""
-    return str(int(t)) if float(t).is_integer() else f"{t:g}"
+    """``1001.0 -> "1001"``, ``1001.125 -> "1001.125"``: to a millionth of a frame, which
+    ``samples_for_frames`` matches."""
+    return str(int(t)) if float(t).is_integer() else f"{t:.6f}".rstrip("0").rstrip(".")
 
 
 def format_frames(times: Iterable[float]) -> str:
-    """Compress time codes into the grammar: runs of constant integer step become ``A-BxS``.
+    """Compress time codes into the grammar: runs of constant step become ``A-BxS``.
 
-    ``parse_frames(format_frames(ts)) == sorted(set(ts))`` for integer frames.
+    ``parse_frames(format_frames(ts)) == sorted(set(ts))`` for integer frames and for steps
+    that are exact in binary (a motion-blurred cache's quarter frames: ``1001-1004.75x0.25``).
     """
     ts = sorted(set(float(t) for t in times))
     items: list[str] = []
     i = 0
     while i < len(ts):
         j = i
-        if i + 1 < len(ts) and (ts[i + 1] - ts[i]).is_integer():
+        if i + 1 < len(ts) and _exact_step(ts[i + 1] - ts[i]):
             step = ts[i + 1] - ts[i]
             while j + 1 < len(ts) and ts[j + 1] - ts[j] == step:
                 j += 1
@@ -128,3 +130,9 @@ def format_frames(times: Iterable[float]) -> str:
             items.append(format_frame(ts[i]))
             i += 1
     return ",".join(items)
+
+
+def _exact_step(step: float) -> bool:
+    """A step that ``format_frame`` prints and ``parse_frames`` reads back exactly: whole, or
+    a multiple of 1/64 (halves, quarters, eighths of a frame)."""
+    return (step * 64).is_integer()

@@ -35,7 +35,9 @@ def test_parse_rejects_huge_lists():
 
 
 @pytest.mark.parametrize("frames", [[1001, 1002, 1003], [1, 3, 5, 7], [1, 2, 10, 11, 12, 20],
-                                    [5], [1, 4], [-2, -1, 0, 1]])
+                                    [5], [1, 4], [-2, -1, 0, 1],
+                                    [1001 + 0.25 * k for k in range(16)],
+                                    [1001.125, 1001.25, 1007.5], [1001.1, 1001.2, 1001.3]])
 def test_format_round_trip(frames):
     text = format_frames(frames)
     assert parse_frames(text) == [float(f) for f in frames]
@@ -45,6 +47,9 @@ def test_format_compresses():
     assert format_frames([1001, 1002, 1003, 1004]) == "1001-1004"
     assert format_frames([1, 3, 5, 7]) == "1-7x2"
     assert format_frames([1, 5]) == "1,5"
+    # A motion-blurred cache's samples: one item, not one per sample.
+    assert format_frames([1001 + 0.25 * k for k in range(16)]) == "1001-1004.75x0.25"
+    assert format_frames([1001.125, 1001.1]) == "1001.1,1001.125"  # not 1001.12
 
 
 def test_whole_frames_take_their_sub_frame_samples():

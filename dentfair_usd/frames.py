@@ -8,10 +8,10 @@ included) or a stepped range ``A-BxS``. Frames may be negative (``-10--1``) or f
 
 from __future__ import annotations
 
+import bisect
+import math
 import re
 from collections.abc import Iterable
-
-import numpy as np
 
 __all__ = ["parse_frames", "format_frames", "format_frame", "samples_for_frames"]
 
@@ -86,19 +86,18 @@ def samples_for_frames(samples: Iterable[float], frames: Iterable[float]) -> lis
     list of float
         The selected samples; empty if none is selected.
     """
-    s = np.unique(np.asarray(list(samples), dtype=np.float64))
-    f = np.unique(np.asarray(list(frames), dtype=np.float64))
-    whole = f == np.round(f)
-    # The frame a sample belongs to: floor(t + 0.5) puts F + 0.5 in frame F + 1.
-    keep = np.isin(np.floor(s + 0.5), f[whole])
-    codes = f[~whole]
-    if codes.size and s.size:
+    requested = [float(f) for f in frames]
+    whole = {f for f in requested if f.is_integer()}
+    codes = sorted(f for f in requested if not f.is_integer())
+
+    def near_code(t: float) -> bool:
         # A stepped range's codes carry rounding (1001 + 3 * 0.1): match to 1e-6 of a frame.
-        i = np.clip(np.searchsorted(codes, s), 1, codes.size) - 1
-        near = np.minimum(np.abs(codes[i] - s),
-                          np.abs(codes[np.minimum(i + 1, codes.size - 1)] - s))
-        keep |= near <= 1e-6
-    return [float(t) for t in s[keep]]
+        i = bisect.bisect_left(codes, t)
+        return any(abs(codes[j] - t) <= 1e-6 for j in (i - 1, i) if 0 <= j < len(codes))
+
+    # The frame a sample belongs to: floor(t + 0.5) puts F + 0.5 in frame F + 1.
+    return [t for t in sorted({float(t) for t in samples})
+            if math.floor(t + 0.5) in whole or near_code(t)]
 
 
 def format_frame(t: float) -> str:

@@ -455,9 +455,9 @@ def test_report(tmp_path):
 def test_the_command_line_starts_without_scipy_or_pxr():
     # Workers start before the parent loads the heavy modules (their start-up overlaps), and
     # `dentfair --help` stays quick: importing the CLI and the top-level names must not pull
-    # in scipy or pxr; the geometry names load on first use.
+    # in numpy (0.1 s), scipy or pxr; the geometry names load on first use.
     code = ("import sys, dentfair_usd, dentfair_usd.cli, dentfair_usd.errors; "
-            "heavy = [m for m in ('scipy', 'pxr') if m in sys.modules]; "
+            "heavy = [m for m in ('numpy', 'scipy', 'pxr') if m in sys.modules]; "
             "assert not heavy, heavy; "
             "from dentfair_usd import remove_dents; assert 'scipy' in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True)

@@ -261,7 +261,7 @@ class FaceGradients:
         a, b, c = (points[triangles[:, k]] for k in range(3))
         nrm = np.cross(b - a, c - a)
         area2 = np.linalg.norm(nrm, axis=1)
-        ok = area2 > 0
+        ok = nondegenerate(area2, a, b, c)
         nh = np.divide(nrm, area2[:, None], out=np.zeros_like(nrm), where=ok[:, None])
         # grad(phi_k) = (n x e_k) / (2A), e_k the edge opposite vertex k.
         # (3 hat functions, 3 components, T): component arrays for the assembly.
@@ -294,6 +294,25 @@ class FaceGradients:
                     g[a, 0] * dg[b][0] + g[a, 1] * dg[b][1] + g[a, 2] * dg[b][2])
         data = np.bincount(slot, weights=local.ravel(), minlength=indices.size)
         return sp.csr_matrix((data, indices, indptr), shape=(self._m, self._m))
+
+
+# A triangle is left out of the FEM matrices (as one of zero area is) where twice its area is
+# below this fraction of its longest edge squared: a sliver whose cotangent exceeds ~1e6. Two
+# vertices of a neck 1e-14 to 1e-10 apart (a collapsed edge short of exact) put stiffness
+# entries of ~1e10 into the order-2 system (their squares into its product) and moved
+# vertices a ring away by 0.58 on a radius of 1; at exactly 0, or 1e-9 and more, they moved
+# 0.11 at most, as without the collapse.
+DEGENERATE_AREA = 1e-6
+
+
+def nondegenerate(area2: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray
+                  ) -> np.ndarray:
+    """(T,) bool: triangles ``(a, b, c)`` (each (T, 3)) with ``area2`` (twice their area)
+    above ``DEGENERATE_AREA`` times their longest edge squared."""
+    longest = np.maximum(np.maximum(np.einsum("ij,ij->i", b - a, b - a),
+                                    np.einsum("ij,ij->i", c - b, c - b)),
+                         np.einsum("ij,ij->i", a - c, a - c))
+    return area2 > DEGENERATE_AREA * longest
 
 
 def _lumped_mass(triangles: np.ndarray, tri_weights: np.ndarray, area2: np.ndarray,
@@ -712,7 +731,8 @@ def cotan_mean_curvature(
     # with the edges running around the face.
     edge = [corner[(k + 2) % 3] - corner[(k + 1) % 3] for k in range(3)]
     area2 = np.linalg.norm(np.cross(edge[0], edge[1]), axis=1)
-    w = np.divide(0.5 * tri_weights, area2, out=np.zeros_like(area2), where=area2 > 0)
+    ok = nondegenerate(area2, *corner)
+    w = np.divide(0.5 * tri_weights, area2, out=np.zeros_like(area2), where=ok)
     lap = np.zeros((m, 3))
     for k in range(3):
         i, j = triangles[:, (k + 1) % 3], triangles[:, (k + 2) % 3]

@@ -19,6 +19,7 @@ from dentfair_usd.core.fairing import (
     explicit_fairing,
     fem_triangles,
     half_max_radius,
+    nondegenerate,
     solve_fairing,
     zone_hold,
 )
@@ -56,6 +57,34 @@ def test_face_gradients_match_one_assembly_per_tensor_field():
         assert abs(k - alone).max() < 1e-12 * abs(alone).max()
         np.testing.assert_array_equal(mass, m_alone)
     assert abs(ka - ki).max() > 0.1 * abs(ki).max()  # the fields really differ
+
+
+def test_nondegenerate_drops_slivers_and_caps_only():
+    a = np.array([[0.0, 0.0, 0.0]] * 5)
+    b = np.array([[1.0, 0, 0], [1e-9, 0, 0], [1.0, 0, 0], [0.0, 0, 0], [1e-3, 0, 0]])
+    c = np.array([[0.0, 1, 0], [0.0, 1, 0], [2.0, 1e-8, 0], [0.0, 1, 0], [0.0, 1, 0]])
+    area2 = np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    # A right triangle; a needle (two corners 1e-9 apart); a cap (corners nearly in a
+    # line); an exact collapse; a thin but sound triangle (an angle of 0.06 degrees).
+    assert nondegenerate(area2, a, b, c).tolist() == [True, False, False, False, True]
+
+
+def test_a_nearly_collapsed_edge_is_fixed_like_a_collapsed_one():
+    """Two vertices of the neck 1e-11 apart: the sliver's stiffness (~1e10, squared in the
+    order-2 system) moved vertices a ring away by 0.58 against an exact collapse's fix."""
+    from dentfair_usd.core import cases
+
+    case = cases.make_case("neck_quad")
+    p = case.dented[5]
+    a, b = 1968, 2029  # neighbours along the neck, in the painted band
+    out = []
+    for gap in (0.0, 1e-11):
+        q = p.copy()
+        q[b] = q[a] + gap * (p[b] - p[a]) / np.linalg.norm(p[b] - p[a])
+        out.append(remove_dents(q, case.face_vertex_counts, case.face_vertex_indices,
+                                case.envelope))
+    assert case.envelope[[a, b]].min() > 0.5
+    assert np.abs(out[1] - out[0]).max() < 0.01
 
 
 def test_face_gradients_assemble_later_the_same_matrices():

@@ -36,6 +36,7 @@ __all__ = [
     "eig_sym2",
     "face_adjacency",
     "ring_samples",
+    "quadric_residual",
     "METHODS",
 ]
 
@@ -385,6 +386,57 @@ def _quadric_2x2(
     # (v_x, v_y) are graph coordinates: the 3-D tangent (v_x, v_y, D v_x + E v_y) projects on
     # the vertex's tangent plane as v_x b1 + v_y b2, renormalised by the caller.
     return k1, k2, v
+
+
+def quadric_residual(
+    points: np.ndarray, topo: MeshTopology, normals: np.ndarray, vertices: np.ndarray,
+    rings: int = 2,
+) -> np.ndarray:
+    """RMS distance of each vertex's ``rings`` neighbourhood from its least-squares quadric.
+
+    The height field ``z = A x^2 + B xy + C y^2 + D x + E y + F`` over the vertex's tangent
+    plane (as :func:`principal_curvatures`' fit) is fitted to the neighbourhood, the vertex
+    included; the residual is divided by the degrees of freedom left (samples minus 6, at
+    least 1). A smooth surface leaves ``O(h^3)`` whatever the mesh's pattern, where a
+    Laplacian stencil carries the pattern (valence 4 and 8 on alternating diagonals); noise
+    of sigma leaves about sigma.
+
+    Parameters
+    ----------
+    points : (N, 3) float
+    topo : MeshTopology
+    normals : (N, 3) float, unit
+    vertices : (m,) int
+    rings : int
+
+    Returns
+    -------
+    (m,) float64, in the points' units
+    """
+    vertices = np.asarray(vertices, dtype=np.int64)
+    m = vertices.size
+    sel = ring_matrix(topo, rings)[vertices]
+    per = np.diff(sel.indptr)
+    owner = np.repeat(np.arange(m), per)
+    b1, b2 = tangent_basis(normals[vertices])
+    d = points[sel.indices] - points[vertices][owner]
+    x, y, z = (np.einsum("ij,ij->i", d, axis[owner]) for axis in (b1, b2, normals[vertices]))
+    basis = np.stack([x * x, x * y, y * y, x, y, np.ones_like(x)])  # (6, S)
+
+    def per_owner(values: np.ndarray) -> np.ndarray:
+        return np.bincount(owner, weights=values, minlength=m)
+
+    ata = np.empty((6, 6, m))
+    for i in range(6):
+        for j in range(i + 1):
+            ata[i, j] = ata[j, i] = per_owner(basis[i] * basis[j])
+    # A ridge scaled to each term's size keeps thin neighbourhoods (boundaries) solvable.
+    h2 = per_owner(x * x + y * y) / np.maximum(per, 1)
+    for i, scale in enumerate((h2 * h2, h2 * h2, h2 * h2, h2, h2, np.ones(m))):
+        ata[i, i] += 1e-6 * scale * per
+    coef = solve_spd_batch(ata, np.stack([per_owner(b * z) for b in basis]))
+    left = z - np.einsum("is,is->s", basis, coef[:, owner])
+    return np.sqrt(per_owner(left * left) / np.maximum(per - 6, 1))
 
 
 def _split_triangles(topo: MeshTopology) -> tuple[np.ndarray, np.ndarray]:

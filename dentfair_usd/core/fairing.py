@@ -20,7 +20,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-from .curvature import fast_curvature, principal_curvatures
+from .curvature import fast_curvature, principal_curvatures, quadric_residual
 from .directions import (
     TangentFrames,
     directions_to_field,
@@ -827,6 +827,14 @@ def normal_part(correction: np.ndarray, surface: np.ndarray, topo: MeshTopology,
 
 
 NOISE_THRESHOLD = 0.05
+# Light noise (sigma 0.025-0.1 % of the size) took the clean path off its feet: the fill judge
+# and the curvature fills read noise for shape (measured 2026-12-19 on the nine quality
+# meshes, frame 5: at 0.05 %, 0.05-1.75, mean 0.68; denoised 0.05-0.19, mean 0.13). Both
+# estimators must agree below NOISE_THRESHOLD; clean meshes reach 0.016 (alternating
+# diagonals) and 0.0023 (the dents) at most, light noise of 0.025 % 0.014-0.026 and 0.009-0.017.
+LIGHT_NOISE = 0.012
+FIT_NOISE = 0.008
+NOISE_SAMPLES = 2000
 DENOISE_ITERATIONS = 30
 NOISY_MIN_COMPONENT = 12
 # Soft seeds: where a denoised frame has no group of NOISY_MIN_COMPONENT seeds, groups down to
@@ -898,10 +906,34 @@ def noise_level(points: np.ndarray, topo: MeshTopology, normals: np.ndarray, n_r
     return spread / max(h, 1e-300)
 
 
+def fit_noise_level(points: np.ndarray, topo: MeshTopology, normals: np.ndarray,
+                    n_rows: int) -> float:
+    """Roughness against the surface's own quadrics, in edge lengths: the median over the
+    first ``n_rows`` vertices (every ``stride``-th, at most ``NOISE_SAMPLES``) of the RMS
+    distance of each vertex's 2-ring from its least-squares quadric
+    (:func:`~.curvature.quadric_residual`), over the median edge length.
+
+    Blind to the mesh's pattern, which :func:`noise_level`'s stencil sees (0.016 on a clean
+    alternating-diagonal sphere, 0.0004 here), but not to a dent as sharp as a 2-ring (0.014
+    on the speed benchmark's clean groove, which fills half its painted band); about the noise
+    sigma over the edge length on a noisy surface.
+    """
+    rows = np.arange(0, n_rows, max(1, -(-n_rows // NOISE_SAMPLES)))
+    if rows.size == 0:
+        return 0.0
+    e = topo.edges
+    h = float(np.median(np.linalg.norm(points[e[:, 0]] - points[e[:, 1]], axis=1)))
+    return float(np.median(quadric_residual(points, topo, normals, rows))) / max(h, 1e-300)
+
+
 def is_noisy(points: np.ndarray, topo: MeshTopology, normals: np.ndarray, n_rows: int) -> bool:
     """Whether the first ``n_rows`` are rough enough to be worked on a denoised copy:
-    :func:`noise_level` above ``NOISE_THRESHOLD``."""
-    return noise_level(points, topo, normals, n_rows) > NOISE_THRESHOLD
+    :func:`noise_level` above ``NOISE_THRESHOLD``, or light noise, above ``LIGHT_NOISE`` by
+    it and above ``FIT_NOISE`` by :func:`fit_noise_level` (each estimator is fooled by
+    something the other is not: a mesh pattern, a sharp dent)."""
+    level = noise_level(points, topo, normals, n_rows)
+    return level > NOISE_THRESHOLD or (
+        level > LIGHT_NOISE and fit_noise_level(points, topo, normals, n_rows) > FIT_NOISE)
 
 
 def denoise(

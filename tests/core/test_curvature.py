@@ -359,3 +359,22 @@ def test_ring_matrix_is_the_face_adjacency_power_and_cached():
     assert np.array_equal((two != 0).toarray(), (expect != 0).toarray())
     assert np.all(two.data == 1.0)
     assert np.array_equal(ring_matrix(topo, 1).toarray(), adj.toarray())
+
+
+@pytest.mark.parametrize("triangles", [False, True])
+def test_quadric_residual_is_zero_on_a_sphere_and_the_noise_sigma_on_a_noisy_one(triangles):
+    """The same on quads and on alternating diagonals: a fit to positions does not see the
+    mesh's pattern."""
+    from dentfair_usd.core.curvature import quadric_residual
+
+    p, c, i = synthetic.sphere(40, 80, 1.0, triangles=triangles)
+    topo = MeshTopology(len(p), c, i)
+    lat = np.arcsin(np.clip(p[:, 2], -1, 1))
+    rows = np.flatnonzero(np.abs(lat) < 1.0)  # away from the poles' fans
+    clean = quadric_residual(p, topo, vertex_normals(p, topo), rows)
+    assert np.median(clean) < 1e-4
+    sigma = 1e-3
+    noisy = p + np.random.default_rng(0).normal(0.0, sigma, p.shape)
+    res = quadric_residual(noisy, topo, vertex_normals(noisy, topo), rows)
+    # Only the normal component counts, and the fit takes some of it: 0.6-1.2 sigma.
+    assert 0.6 * sigma < np.median(res) < 1.2 * sigma

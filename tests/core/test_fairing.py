@@ -462,6 +462,35 @@ def test_noise_level_separates_clean_from_noisy(neck):
     assert noise_level(noisy, neck.topo, n, len(n)) > 2 * NOISE_THRESHOLD
 
 
+def test_light_noise_is_noisy_by_both_estimators_and_a_mesh_pattern_is_not():
+    """Light noise (0.05 % of the size) is below NOISE_THRESHOLD; it takes both estimators to
+    call it noise, since the umbrella stencil also sees the clean alternating-diagonal sphere's
+    pattern, which the quadric fit does not."""
+    from dentfair_usd.core import cases
+    from dentfair_usd.core.fairing import (
+        FIT_NOISE,
+        LIGHT_NOISE,
+        NOISE_THRESHOLD,
+        fit_noise_level,
+        is_noisy,
+        noise_level,
+    )
+
+    def levels(p, topo):
+        n = vertex_normals(p, topo)
+        return (noise_level(p, topo, n, len(p)), fit_noise_level(p, topo, n, len(p)),
+                is_noisy(p, topo, n, len(p)))
+
+    sphere = cases.make_case("sphere_tri")
+    umbrella, fit, noisy = levels(sphere.dented[5], sphere.topology)
+    assert umbrella > LIGHT_NOISE and fit < 0.1 * FIT_NOISE and not noisy
+    neck = cases.make_case("neck_tri")
+    p = neck.dented[5]
+    light = p + np.random.default_rng(3).normal(0.0, 5e-4 * np.ptp(p, axis=0).max(), p.shape)
+    umbrella, fit, noisy = levels(light, neck.topology)
+    assert LIGHT_NOISE < umbrella < NOISE_THRESHOLD and fit > FIT_NOISE and noisy
+
+
 def test_dent_zone_follows_the_valley_beyond_the_seeds(neck):
     """Seeds on one side of the neck only: the zone still covers the dent all around."""
     from dentfair_usd.core.curvature import fast_curvature

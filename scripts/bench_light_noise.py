@@ -1,0 +1,108 @@
+#!/usr/bin/env python
+"""Light noise: each quality case's frame 5 with Gaussian noise of 0 to 0.2 % of its size.
+
+The quality benchmark's noisy cases carry 0.2 % of the size, well above the noise test's first
+threshold; lighter noise (simulation jitter, a fine scan) sits below it. Each row is one case,
+each column a noise sigma (as a fraction of the case's bounding size, on the painted vertices
+only), and each cell dentfair's normal residual ratio (``DESIGN.md``) with defaults; ``D``
+marks a frame worked on a denoised copy. ``--compare`` adds the same with the light-noise
+rule off (``fairing.LIGHT_NOISE`` at infinity: only ``noise_level > NOISE_THRESHOLD``
+denoises, as before 2026-12-19). The noise is drawn with one seed, so the run is
+deterministic.
+
+Usage::
+
+    python scripts/bench_light_noise.py [--compare] [--markdown]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:  # run from a checkout without installing
+    sys.path.insert(0, str(REPO))
+
+from dentfair_usd.core import cases, fairing  # noqa: E402
+from dentfair_usd.core.metrics import normal_residual_ratio  # noqa: E402
+from dentfair_usd.core.pipeline import remove_dents  # noqa: E402
+from dentfair_usd.core.topology import MeshTopology  # noqa: E402
+
+CASES = ("neck_quad", "neck_tri", "ridge_quad", "ridge_tri", "wavy_quad", "wavy_tri",
+         "sphere_quad", "sphere_tri", "irregular")
+LEVELS = (0.0, 0.0001, 0.00025, 0.0005, 0.001, 0.002)
+FRAME = 5
+
+
+def score(name: str, level: float) -> tuple[float, bool]:
+    """dentfair's normal residual ratio on frame ``FRAME`` of case ``name`` with noise of
+    ``level`` times its size, and whether the frame was denoised."""
+    case = cases.make_case(name)
+    topo = MeshTopology(case.n_vertices, case.face_vertex_counts, case.face_vertex_indices)
+    dented, truth = case.dented[FRAME], case.truth[FRAME]
+    size = float(np.ptp(truth, axis=0).max())
+    painted = (case.envelope > 0)[:, None]
+    noisy = dented + np.random.default_rng(3).normal(0.0, level * size, dented.shape) * painted
+    seen: list[bool] = []
+    real = fairing._denoises
+
+    def recording(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
+        seen.append(real(*args, **kwargs))
+        return seen[-1]
+
+    fairing._denoises = recording
+    try:
+        out = remove_dents(noisy, case.face_vertex_counts, case.face_vertex_indices,
+                           case.envelope, mode=case.mode)
+    finally:
+        fairing._denoises = real
+    ratio = normal_residual_ratio(out[None], truth[None], noisy[None], case.envelope, topo)
+    return ratio, any(seen)
+
+
+def table(rule_on: bool) -> dict[str, list[tuple[float, bool]]]:
+    saved = fairing.LIGHT_NOISE
+    fairing.LIGHT_NOISE = saved if rule_on else np.inf
+    try:
+        return {name: [score(name, lv) for lv in LEVELS] for name in CASES}
+    finally:
+        fairing.LIGHT_NOISE = saved
+
+
+def render(rows: dict[str, list[tuple[float, bool]]], title: str, markdown: bool) -> str:
+    head = ["case"] + [f"{100 * lv:g} %" for lv in LEVELS]
+    lines = [f"{title}"]
+    body = [[name] + [f"{r:.3f}{' D' if d else ''}" for r, d in cells]
+            for name, cells in rows.items()]
+    means = [float(np.mean([cells[i][0] for cells in rows.values()])) for i in range(len(LEVELS))]
+    worst = [float(np.max([cells[i][0] for cells in rows.values()])) for i in range(len(LEVELS))]
+    body += [["mean"] + [f"{m:.3f}" for m in means], ["worst"] + [f"{w:.3f}" for w in worst]]
+    if markdown:
+        lines += ["| " + " | ".join(head) + " |", "|---" + "|---:" * len(LEVELS) + "|"]
+        lines += ["| " + " | ".join(r) + " |" for r in body]
+    else:
+        lines += ["  ".join(f"{c:>12s}" for c in head)]
+        lines += ["  ".join(f"{c:>12s}" for c in r) for r in body]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--compare", action="store_true",
+                    help="also run with the light-noise rule off")
+    ap.add_argument("--markdown", action="store_true", help="print Markdown tables")
+    args = ap.parse_args(argv)
+    print(render(table(True), "dentfair (defaults), normal residual ratio; D: denoised",
+                 args.markdown))
+    if args.compare:
+        print()
+        print(render(table(False), "the same with the light-noise rule off", args.markdown))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

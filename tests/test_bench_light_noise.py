@@ -1,0 +1,22 @@
+"""scripts/bench_light_noise.py: one cell of the light-noise table, and its rendering."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._scripts import load_script
+
+
+def test_light_noise_is_denoised_and_fixed():
+    """The triangulated neck with noise of 0.05 % of its size: below the first noise test, it
+    used to take the clean path, whose fill judge read the noise for shape (1.751, worse than
+    the input); both estimators now call it noise and it is fixed on a denoised copy."""
+    with load_script("bench_light_noise") as bench:
+        ratio, denoised = bench.score("neck_tri", 0.0005)
+        assert denoised and ratio < 0.1
+        clean, denoised = bench.score("neck_tri", 0.0)
+        assert not denoised and clean < 0.02
+        rows = {"neck_tri": [(0.01, False)] * (len(bench.LEVELS) - 1) + [(0.2, True)]}
+        text = bench.render(rows, "t", markdown=True)
+        assert "| neck_tri | 0.010 |" in text and "0.200 D |" in text
+        assert "| worst | 0.010 |" in text and np.isfinite(ratio)

@@ -10,9 +10,14 @@ rule off (``fairing.LIGHT_NOISE`` at infinity: only ``noise_level > NOISE_THRESH
 denoises, as before 2026-12-19). The noise is drawn with one seed, so the run is
 deterministic.
 
+``--sequence CASE ...`` scores whole shots instead (noise drawn anew on every frame, the
+temporal window on): normal residual ratio and temporal jitter ratio, and on how many frames
+the region was denoised, at the noise levels where the decision changes.
+
 Usage::
 
     python scripts/bench_light_noise.py [--compare] [--markdown]
+    python scripts/bench_light_noise.py --sequence neck_quad sphere_tri wavy_tri
 """
 
 from __future__ import annotations
@@ -28,8 +33,9 @@ if str(REPO) not in sys.path:  # run from a checkout without installing
     sys.path.insert(0, str(REPO))
 
 from dentfair_usd.core import cases, fairing  # noqa: E402
-from dentfair_usd.core.metrics import normal_residual_ratio  # noqa: E402
-from dentfair_usd.core.pipeline import remove_dents  # noqa: E402
+from dentfair_usd.core.metrics import normal_residual_ratio, temporal_jitter_ratio  # noqa: E402
+from dentfair_usd.core.options import DentFairOptions  # noqa: E402
+from dentfair_usd.core.pipeline import DentFairer, remove_dents  # noqa: E402
 from dentfair_usd.core.topology import MeshTopology  # noqa: E402
 
 CASES = ("neck_quad", "neck_tri", "ridge_quad", "ridge_tri", "wavy_quad", "wavy_tri",
@@ -64,6 +70,35 @@ def score(name: str, level: float) -> tuple[float, bool]:
     return ratio, any(seen)
 
 
+SEQUENCE_LEVELS = (0.0001, 0.00015, 0.0002, 0.00025, 0.0005)
+
+
+def sequence(name: str, level: float) -> tuple[float, float, int, int]:
+    """Case ``name``'s whole shot with noise of ``level`` times its size drawn on every frame:
+    (normal residual ratio, temporal jitter ratio, frames denoised, frames)."""
+    case = cases.make_case(name)
+    size = float(np.ptp(case.truth[0], axis=0).max())
+    painted = (case.envelope > 0)[None, :, None]
+    noisy = case.dented + np.random.default_rng(7).normal(0.0, level * size,
+                                                           case.dented.shape) * painted
+    seen: list[bool] = []
+    real = fairing._denoises
+
+    def recording(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
+        seen.append(real(*args, **kwargs))
+        return seen[-1]
+
+    fairing._denoises = recording
+    try:
+        fairer = DentFairer(case.face_vertex_counts, case.face_vertex_indices, case.n_vertices,
+                            DentFairOptions(mode=case.mode))
+        out = np.asarray(fairer.fix_sequence(list(noisy), case.envelope))
+    finally:
+        fairing._denoises = real
+    return (normal_residual_ratio(out, case.truth, noisy, case.envelope, case.topology),
+            temporal_jitter_ratio(out, case.truth, noisy, case.envelope), sum(seen), len(seen))
+
+
 def table(rule_on: bool) -> dict[str, list[tuple[float, bool]]]:
     saved = fairing.LIGHT_NOISE
     fairing.LIGHT_NOISE = saved if rule_on else np.inf
@@ -95,7 +130,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--compare", action="store_true",
                     help="also run with the light-noise rule off")
     ap.add_argument("--markdown", action="store_true", help="print Markdown tables")
+    ap.add_argument("--sequence", nargs="+", metavar="CASE", choices=CASES,
+                    help="score these cases' whole shots instead")
     args = ap.parse_args(argv)
+    if args.sequence:
+        print("| case | noise | normal res. | jitter | frames denoised |")
+        print("|---|---:|---:|---:|---:|")
+        for name in args.sequence:
+            for lv in SEQUENCE_LEVELS:
+                r, j, den, n = sequence(name, lv)
+                print(f"| {name} | {100 * lv:g} % | {r:.3f} | {j:.2f} | {den} of {n} |")
+        return 0
     print(render(table(True), "dentfair (defaults), normal residual ratio; D: denoised",
                  args.markdown))
     if args.compare:

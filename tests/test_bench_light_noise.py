@@ -20,3 +20,9 @@ def test_light_noise_is_denoised_and_fixed():
         text = bench.render(rows, "t", markdown=True)
         assert "| neck_tri | 0.010 |" in text and "0.200 D |" in text
         assert "| worst | 0.010 |" in text and np.isfinite(ratio)
+
+
+def test_a_lightly_noisy_shot_is_denoised_on_every_frame():
+    with load_script("bench_light_noise") as bench:
+        ratio, jitter, denoised, frames = bench.sequence("irregular", 0.0005)
+        assert denoised == frames == 16 and ratio < 0.1 and jitter < 1.0

@@ -286,8 +286,8 @@ def test_merge_chunks_equals_one_run(tmp_path):
     from pxr import Sdf
 
     src = write_mesh_stage(tmp_path / "shot.usda", frames=5)
-    res = run("fix", src, "-o", tmp_path / "all.usdc", *FAST)
-    assert res.exit_code == 0 and "note:" not in res.output
+    res = run("fix", src, "-o", tmp_path / "all.usdc", "--prim", PRIM, "--prim", PRIM, *FAST)
+    assert res.exit_code == 0 and "note:" not in res.output, res.output
     res = run("fix", src, "-o", tmp_path / "a.usdc", "--frames", "1001-1002", *FAST)
     # A chunk says what it leaves out, and what USD shows there over the input alone.
     assert res.exit_code == 0

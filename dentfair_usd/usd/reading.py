@@ -148,11 +148,12 @@ def _composition_error(stage: Usd.Stage, prim_path: str | None) -> DentFairInput
 
 
 def select_meshes(stage: Usd.Stage, prim_paths: list[str] | tuple[str, ...] = ()) -> list[Usd.Prim]:
-    """The named prims (each must be a ``UsdGeom.Mesh``), or every mesh with ``DentFairAPI``."""
+    """The named prims (each must be a ``UsdGeom.Mesh``; one named twice counts once), or
+    every mesh with ``DentFairAPI``."""
     file = _file(stage)
     if prim_paths:
         out = []
-        for p in prim_paths:
+        for p in dict.fromkeys(prim_paths):  # a farm's list may repeat one: keep the first
             if not Sdf.Path.IsValidPathString(p) or not Sdf.Path(p).IsAbsolutePath():
                 raise DentFairInputError("not a valid absolute prim path", file=file, prim=p)
             prim = stage.GetPrimAtPath(p)

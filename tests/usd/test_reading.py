@@ -203,6 +203,8 @@ def test_select_errors(stage_path, tmp_path):
     with pytest.raises(DentFairInputError, match="no UsdGeom.Mesh with DentFairAPI"):
         select_meshes(open_stage(no_api))
     assert select_meshes(open_stage(no_api), [PRIM])  # --prim works without the API
+    # Named twice (a farm script's list), fixed once: the layer had failed to author it twice.
+    assert [str(p.GetPath()) for p in select_meshes(stage, [PRIM, PRIM])] == [PRIM]
 
 
 def test_error_names_file_prim_and_frame(tmp_path):

@@ -5,7 +5,8 @@ The quality benchmark's noisy cases carry 0.2 % of the size, well above the nois
 threshold; lighter noise (simulation jitter, a fine scan) sits below it. Each row is one case,
 each column a noise sigma (as a fraction of the case's bounding size, on the painted vertices
 only), and each cell dentfair's normal residual ratio (``DESIGN.md``) with defaults; ``D``
-marks a frame worked on a denoised copy. ``--compare`` adds the same with the light-noise
+marks a frame worked on a denoised copy, ``~`` one blended from both fixes
+(``fairing.noise_weight`` between 0 and 1). ``--compare`` adds the same with the light-noise
 rule off (``fairing.LIGHT_NOISE`` at infinity: only ``noise_level > NOISE_THRESHOLD``
 denoises, as before 2026-12-19). The noise is drawn with one seed, so the run is
 deterministic.
@@ -23,7 +24,9 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -44,75 +47,78 @@ LEVELS = (0.0, 0.0001, 0.00025, 0.0005, 0.001, 0.002)
 FRAME = 5
 
 
-def score(name: str, level: float) -> tuple[float, bool]:
+def score(name: str, level: float) -> tuple[float, float]:
     """dentfair's normal residual ratio on frame ``FRAME`` of case ``name`` with noise of
-    ``level`` times its size, and whether the frame was denoised."""
+    ``level`` times its size, and the frame's denoising weight (0 clean, 1 denoised)."""
     case = cases.make_case(name)
     topo = MeshTopology(case.n_vertices, case.face_vertex_counts, case.face_vertex_indices)
     dented, truth = case.dented[FRAME], case.truth[FRAME]
     size = float(np.ptp(truth, axis=0).max())
     painted = (case.envelope > 0)[:, None]
     noisy = dented + np.random.default_rng(3).normal(0.0, level * size, dented.shape) * painted
-    seen: list[bool] = []
-    real = fairing._denoises
+    with _weights() as seen:
+        out = remove_dents(noisy, case.face_vertex_counts, case.face_vertex_indices,
+                           case.envelope, mode=case.mode)
+    ratio = normal_residual_ratio(out[None], truth[None], noisy[None], case.envelope, topo)
+    return ratio, max(seen, default=0.0)
+
+
+@contextlib.contextmanager
+def _weights() -> Iterator[list[float]]:
+    """The denoising weight of every frame fixed in the block, in order."""
+    seen: list[float] = []
+    real = fairing._denoise_weight
 
     def recording(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
         seen.append(real(*args, **kwargs))
         return seen[-1]
 
-    fairing._denoises = recording
+    fairing._denoise_weight = recording
     try:
-        out = remove_dents(noisy, case.face_vertex_counts, case.face_vertex_indices,
-                           case.envelope, mode=case.mode)
+        yield seen
     finally:
-        fairing._denoises = real
-    ratio = normal_residual_ratio(out[None], truth[None], noisy[None], case.envelope, topo)
-    return ratio, any(seen)
+        fairing._denoise_weight = real
 
 
 SEQUENCE_LEVELS = (0.0001, 0.00015, 0.0002, 0.00025, 0.0005)
 
 
-def sequence(name: str, level: float) -> tuple[float, float, int, int]:
+def sequence(name: str, level: float) -> tuple[float, float, int, int, int]:
     """Case ``name``'s whole shot with noise of ``level`` times its size drawn on every frame:
-    (normal residual ratio, temporal jitter ratio, frames denoised, frames)."""
+    (normal residual ratio, temporal jitter ratio, frames denoised, frames blended, frames)."""
     case = cases.make_case(name)
     size = float(np.ptp(case.truth[0], axis=0).max())
     painted = (case.envelope > 0)[None, :, None]
     noisy = case.dented + np.random.default_rng(7).normal(0.0, level * size,
                                                            case.dented.shape) * painted
-    seen: list[bool] = []
-    real = fairing._denoises
-
-    def recording(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
-        seen.append(real(*args, **kwargs))
-        return seen[-1]
-
-    fairing._denoises = recording
-    try:
+    with _weights() as seen:
         fairer = DentFairer(case.face_vertex_counts, case.face_vertex_indices, case.n_vertices,
                             DentFairOptions(mode=case.mode))
         out = np.asarray(fairer.fix_sequence(list(noisy), case.envelope))
-    finally:
-        fairing._denoises = real
+    # fix_sequence asks each frame once (the window's own test and the fix agree).
+    frames = seen[:case.n_frames]
     return (normal_residual_ratio(out, case.truth, noisy, case.envelope, case.topology),
-            temporal_jitter_ratio(out, case.truth, noisy, case.envelope), sum(seen), len(seen))
+            temporal_jitter_ratio(out, case.truth, noisy, case.envelope),
+            sum(w == 1.0 for w in frames), sum(0.0 < w < 1.0 for w in frames), len(frames))
 
 
-def table(rule_on: bool) -> dict[str, list[tuple[float, bool]]]:
+def table(rule_on: bool) -> dict[str, list[tuple[float, float]]]:
     saved = fairing.LIGHT_NOISE
-    fairing.LIGHT_NOISE = saved if rule_on else np.inf
+    fairing.LIGHT_NOISE = saved if rule_on else 1e300
     try:
         return {name: [score(name, lv) for lv in LEVELS] for name in CASES}
     finally:
         fairing.LIGHT_NOISE = saved
 
 
-def render(rows: dict[str, list[tuple[float, bool]]], title: str, markdown: bool) -> str:
+def _mark(weight: float) -> str:
+    return " D" if weight == 1.0 else " ~" if weight > 0.0 else ""
+
+
+def render(rows: dict[str, list[tuple[float, float]]], title: str, markdown: bool) -> str:
     head = ["case"] + [f"{100 * lv:g} %" for lv in LEVELS]
     lines = [f"{title}"]
-    body = [[name] + [f"{r:.3f}{' D' if d else ''}" for r, d in cells]
-            for name, cells in rows.items()]
+    body = [[name] + [f"{r:.3f}{_mark(w)}" for r, w in cells] for name, cells in rows.items()]
     means = [float(np.mean([cells[i][0] for cells in rows.values()])) for i in range(len(LEVELS))]
     worst = [float(np.max([cells[i][0] for cells in rows.values()])) for i in range(len(LEVELS))]
     body += [["mean"] + [f"{m:.3f}" for m in means], ["worst"] + [f"{w:.3f}" for w in worst]]
@@ -134,12 +140,12 @@ def main(argv: list[str] | None = None) -> int:
                     help="score these cases' whole shots instead")
     args = ap.parse_args(argv)
     if args.sequence:
-        print("| case | noise | normal res. | jitter | frames denoised |")
-        print("|---|---:|---:|---:|---:|")
+        print("| case | noise | normal res. | jitter | frames denoised | blended |")
+        print("|---|---:|---:|---:|---:|---:|")
         for name in args.sequence:
             for lv in SEQUENCE_LEVELS:
-                r, j, den, n = sequence(name, lv)
-                print(f"| {name} | {100 * lv:g} % | {r:.3f} | {j:.2f} | {den} of {n} |")
+                r, j, den, mix, n = sequence(name, lv)
+                print(f"| {name} | {100 * lv:g} % | {r:.3f} | {j:.2f} | {den} of {n} | {mix} |")
         return 0
     print(render(table(True), "dentfair (defaults), normal residual ratio; D: denoised",
                  args.markdown))

@@ -16,13 +16,13 @@ def test_light_noise_is_denoised_and_fixed():
         assert denoised and ratio < 0.1
         clean, denoised = bench.score("neck_tri", 0.0)
         assert not denoised and clean < 0.02
-        rows = {"neck_tri": [(0.01, False)] * (len(bench.LEVELS) - 1) + [(0.2, True)]}
+        rows = {"neck_tri": [(0.01, 0.0)] * (len(bench.LEVELS) - 2) + [(0.1, 0.5), (0.2, 1.0)]}
         text = bench.render(rows, "t", markdown=True)
-        assert "| neck_tri | 0.010 |" in text and "0.200 D |" in text
+        assert "| neck_tri | 0.010 |" in text and "0.100 ~ | 0.200 D |" in text
         assert "| worst | 0.010 |" in text and np.isfinite(ratio)
 
 
 def test_a_lightly_noisy_shot_is_denoised_on_every_frame():
     with load_script("bench_light_noise") as bench:
-        ratio, jitter, denoised, frames = bench.sequence("irregular", 0.0005)
-        assert denoised == frames == 16 and ratio < 0.1 and jitter < 1.0
+        ratio, jitter, denoised, blended, frames = bench.sequence("irregular", 0.0005)
+        assert denoised == frames == 16 and blended == 0 and ratio < 0.1 and jitter < 1.0

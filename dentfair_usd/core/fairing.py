@@ -57,6 +57,7 @@ __all__ = [
     "fill_scores",
     "cotan_average",
     "is_noisy",
+    "noise_weight",
     "denoise",
     "move_bound",
     "explicit_fairing",
@@ -834,6 +835,7 @@ NOISE_THRESHOLD = 0.05
 # diagonals) and 0.0023 (the dents) at most, light noise of 0.025 % 0.014-0.026 and 0.009-0.017.
 LIGHT_NOISE = 0.012
 FIT_NOISE = 0.008
+NOISE_BAND = 0.25
 NOISE_SAMPLES = 2000
 DENOISE_ITERATIONS = 30
 NOISY_MIN_COMPONENT = 12
@@ -926,14 +928,38 @@ def fit_noise_level(points: np.ndarray, topo: MeshTopology, normals: np.ndarray,
     return float(np.median(quadric_residual(points, topo, normals, rows))) / max(h, 1e-300)
 
 
-def is_noisy(points: np.ndarray, topo: MeshTopology, normals: np.ndarray, n_rows: int) -> bool:
-    """Whether the first ``n_rows`` are rough enough to be worked on a denoised copy:
-    :func:`noise_level` above ``NOISE_THRESHOLD``, or light noise, above ``LIGHT_NOISE`` by
-    it and above ``FIT_NOISE`` by :func:`fit_noise_level` (each estimator is fooled by
-    something the other is not: a mesh pattern, a sharp dent)."""
+def _ramp(x: float, threshold: float) -> float:
+    """0 below ``threshold (1 - NOISE_BAND)``, 1 from ``threshold`` on, linear in between."""
+    lo = threshold * (1.0 - NOISE_BAND)
+    return float(np.clip((x - lo) / (threshold - lo), 0.0, 1.0))
+
+
+def noise_weight(points: np.ndarray, topo: MeshTopology, normals: np.ndarray,
+                 n_rows: int) -> float:
+    """How much of the first ``n_rows``' fix comes from a denoised copy, in [0, 1].
+
+    1 where :func:`noise_level` is above ``NOISE_THRESHOLD``. Below it, light noise: 1 where
+    it is above ``LIGHT_NOISE`` and :func:`fit_noise_level` above ``FIT_NOISE`` (each
+    estimator is fooled by something the other is not: a mesh pattern, a sharp dent), and
+    the lesser of their ramps up to those thresholds over ``NOISE_BAND`` of each, so that a
+    level that wanders below a threshold from frame to frame blends the two fixes instead of
+    switching between them. The ramps end at the thresholds: the clean fix under light noise
+    shimmers (temporal jitter 3-21), and a frame above both keeps none of it.
+    """
     level = noise_level(points, topo, normals, n_rows)
-    return level > NOISE_THRESHOLD or (
-        level > LIGHT_NOISE and fit_noise_level(points, topo, normals, n_rows) > FIT_NOISE)
+    if level > NOISE_THRESHOLD:
+        return 1.0
+    light = _ramp(level, LIGHT_NOISE)
+    if light == 0.0:
+        return 0.0
+    return min(light, _ramp(fit_noise_level(points, topo, normals, n_rows), FIT_NOISE))
+
+
+def is_noisy(points: np.ndarray, topo: MeshTopology, normals: np.ndarray, n_rows: int) -> bool:
+    """Whether the first ``n_rows`` are worked wholly on a denoised copy: a
+    :func:`noise_weight` of 1 (noise above ``NOISE_THRESHOLD``, or above both light-noise
+    thresholds)."""
+    return noise_weight(points, topo, normals, n_rows) >= 1.0
 
 
 def denoise(
@@ -1405,25 +1431,28 @@ HIGHER_ORDER_MARGIN = 0.02
 HIGHER_ORDER_KINKS = 0.5
 
 
-def _denoises(points: np.ndarray, sub: MeshTopology, normals: np.ndarray, n_region: int,
-              options: DentFairOptions) -> bool:
-    """Whether the frame works on a denoised copy of the region's ``points``."""
-    return options.denoise == "auto" and is_noisy(points, sub, normals, n_region)
+def _denoise_weight(points: np.ndarray, sub: MeshTopology, normals: np.ndarray,
+                    n_region: int, options: DentFairOptions) -> float:
+    """How much of the frame's fix is worked on a denoised copy of the region's ``points``."""
+    if options.denoise != "auto":
+        return 0.0
+    return noise_weight(points, sub, normals, n_region)
 
 
 def denoises_region(
     points: np.ndarray, envelope: np.ndarray, topo: MeshTopology, options: DentFairOptions,
     regions: RegionCache, *, left_handed: bool = False,
 ) -> bool:
-    """Whether :func:`dentfair_frame` would denoise this frame's painted region (its first
-    decision, made the same way; the rest of the frame is not computed).
+    """Whether :func:`dentfair_frame` would work this frame's painted region on a denoised
+    copy, wholly or in part (its first decision, made the same way; the rest of the frame is
+    not computed): then the frame has a fill for the temporal window.
 
     Parameters are those of :func:`dentfair_frame`.
     """
     region = regions.get(envelope > 0)
     p = np.asarray(points, dtype=np.float64)[region.vertices]
     normals = vertex_normals(p, region.topology, left_handed=left_handed)
-    return _denoises(p, region.topology, normals, region.n_region, options)
+    return _denoise_weight(p, region.topology, normals, region.n_region, options) > 0.0
 
 
 # The guidance's quadric fit (which also gives the seeds' directions) spans this many rings on
@@ -1474,7 +1503,31 @@ def dentfair_frame(
     fill_normals : (N, 3) float64 or None
         With ``fill``: the unit vertex normals of ``points`` on the region's rows (zero
         elsewhere), along which the window turns the fills of other frames.
+
+    Notes
+    -----
+    Where the region's :func:`noise_weight` ``w`` lies strictly between 0 and 1 (light noise
+    near a threshold), the frame is fixed both ways and the results blended, ``(1 - w)``
+    clean and ``w`` denoised (the fill scaled by ``w``).
     """
+    region = regions.get(envelope > 0)
+    p = np.asarray(points, dtype=np.float64)[region.vertices]
+    normals = vertex_normals(p, region.topology, left_handed=left_handed)
+    w = _denoise_weight(p, region.topology, normals, region.n_region, options)
+    if w in (0.0, 1.0):
+        return _fix_frame(points, envelope, options, regions, left_handed, w == 1.0)
+    clean = _fix_frame(points, envelope, options, regions, left_handed, False)
+    noisy = _fix_frame(points, envelope, options, regions, left_handed, True)
+    fixed = (1.0 - w) * clean[0] + w * noisy[0]
+    fill = None if noisy[2] is None else w * noisy[2]
+    return fixed, (noisy if w >= 0.5 else clean)[1], fill, noisy[3]
+
+
+def _fix_frame(
+    points: np.ndarray, envelope: np.ndarray, options: DentFairOptions, regions: RegionCache,
+    left_handed: bool, denoised: bool,
+) -> tuple[np.ndarray, int, np.ndarray | None, np.ndarray | None]:
+    """:func:`dentfair_frame` on the input (``denoised`` False) or on a denoised copy."""
     out = np.array(points, dtype=np.float64)
     region = regions.get(envelope > 0)
     sub = region.topology
@@ -1485,7 +1538,7 @@ def dentfair_frame(
     normals = vertex_normals(p, sub, left_handed=left_handed)
     input_normals = normals
     slide = np.zeros_like(p_in)  # the tangential part of the denoising, added to the result
-    if _denoises(p, sub, normals, nr, options):
+    if denoised:
         # Scanner-like noise hides the valley and makes every curvature estimate random: work
         # on a denoised copy of the painted region (the envelope still scales the result).
         p = denoise(p_in, sub, nr)

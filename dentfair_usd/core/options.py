@@ -73,7 +73,8 @@ class DentFairOptions:
     denoise : {"auto", "off"}
         ``"auto"``: when the painted region is rough from vertex to vertex (scanner-like
         noise), work on a Taubin-smoothed copy of it, so noise is neither taken for valleys nor
-        left in the filled dent; the region comes back smoothed, scaled by the envelope.
+        left in the filled dent; the region comes back smoothed, scaled by the envelope. Light
+        noise near the test's thresholds blends the fixes on the input and on the copy.
     iterations : int >= 0
         0: the converged fill above (the fast path; the envelope scales the correction).
         N > 0: the paper's N explicit sweeps of eq. 3, the envelope as each sweep's step.

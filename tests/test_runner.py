@@ -387,6 +387,39 @@ def test_sub_frame_chunks_write_what_one_run_writes(noisy_stage, tmp_path):
     assert got == full
 
 
+def test_blended_frames_chunk_to_the_bytes_of_one_run(tmp_path):
+    """Light noise (0.01 % of the neck's size) puts every frame in the blend band
+    (0 < fairing.noise_weight < 1): chunks, with their window's context, on 2 and 1 workers,
+    still write one run's bytes."""
+    from dataclasses import replace
+
+    from dentfair_usd.core import cases, fairing
+
+    case = cases.make_case("neck_quad")
+    size = float(np.ptp(case.truth[0], axis=0).max())
+    painted = (case.envelope > 0)[None, :, None]
+    noisy = case.dented + np.random.default_rng(7).normal(0.0, 1e-4 * size,
+                                                           case.dented.shape) * painted
+    src = write_mesh_stage(tmp_path / "neck.usdc", case=replace(case, dented=noisy), frames=8)
+    weights = []
+    real = fairing._denoise_weight
+    fairing._denoise_weight = lambda *a: weights.append(real(*a)) or weights[-1]
+    try:
+        window = {"temporal_window": 2}
+        run_fix(FixRequest(input=str(src), output=str(tmp_path / "all.usdc"), overrides=window))
+    finally:
+        fairing._denoise_weight = real
+    assert len(weights) >= 8 and all(0.0 < w < 1.0 for w in weights)
+    full = _samples(tmp_path / "all.usdc")
+    got: dict[float, bytes] = {}
+    for frames, n in (([1001.0, 1002.0, 1003.0], 2), ([1004.0, 1005.0, 1006.0, 1007.0, 1008.0], 1)):
+        out = tmp_path / f"chunk{frames[0]:g}.usdc"
+        run_fix(FixRequest(input=str(src), output=str(out), frames=frames, workers=n,
+                           overrides=window))
+        got.update(_samples(out))
+    assert got == full
+
+
 def test_temporal_window_averages_the_noisy_fill_and_reports_the_written_correction(
         noisy_stage, tmp_path):
     from pxr import Sdf

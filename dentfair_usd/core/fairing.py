@@ -1515,9 +1515,9 @@ def dentfair_frame(
     normals = vertex_normals(p, region.topology, left_handed=left_handed)
     w = _denoise_weight(p, region.topology, normals, region.n_region, options)
     if w in (0.0, 1.0):
-        return _fix_frame(points, envelope, options, regions, left_handed, w == 1.0)
-    clean = _fix_frame(points, envelope, options, regions, left_handed, False)
-    noisy = _fix_frame(points, envelope, options, regions, left_handed, True)
+        return _fix_frame(points, envelope, options, regions, left_handed, w == 1.0, normals)
+    clean = _fix_frame(points, envelope, options, regions, left_handed, False, normals)
+    noisy = _fix_frame(points, envelope, options, regions, left_handed, True, normals)
     fixed = (1.0 - w) * clean[0] + w * noisy[0]
     fill = None if noisy[2] is None else w * noisy[2]
     return fixed, (noisy if w >= 0.5 else clean)[1], fill, noisy[3]
@@ -1525,9 +1525,10 @@ def dentfair_frame(
 
 def _fix_frame(
     points: np.ndarray, envelope: np.ndarray, options: DentFairOptions, regions: RegionCache,
-    left_handed: bool, denoised: bool,
+    left_handed: bool, denoised: bool, normals: np.ndarray,
 ) -> tuple[np.ndarray, int, np.ndarray | None, np.ndarray | None]:
-    """:func:`dentfair_frame` on the input (``denoised`` False) or on a denoised copy."""
+    """:func:`dentfair_frame` on the input (``denoised`` False) or on a denoised copy;
+    ``normals`` are the region's unit vertex normals of ``points``."""
     out = np.array(points, dtype=np.float64)
     region = regions.get(envelope > 0)
     sub = region.topology
@@ -1535,7 +1536,6 @@ def _fix_frame(
     p_in = out[region.vertices]
     e = envelope[region.vertices]
     p = p_in
-    normals = vertex_normals(p, sub, left_handed=left_handed)
     input_normals = normals
     slide = np.zeros_like(p_in)  # the tangential part of the denoising, added to the result
     if denoised:

@@ -39,7 +39,6 @@ from dentfair_usd.core import cases, fairing  # noqa: E402
 from dentfair_usd.core.metrics import normal_residual_ratio, temporal_jitter_ratio  # noqa: E402
 from dentfair_usd.core.options import DentFairOptions  # noqa: E402
 from dentfair_usd.core.pipeline import DentFairer, remove_dents  # noqa: E402
-from dentfair_usd.core.topology import MeshTopology  # noqa: E402
 
 CASES = ("neck_quad", "neck_tri", "ridge_quad", "ridge_tri", "wavy_quad", "wavy_tri",
          "sphere_quad", "sphere_tri", "irregular")
@@ -51,7 +50,6 @@ def score(name: str, level: float) -> tuple[float, float]:
     """dentfair's normal residual ratio on frame ``FRAME`` of case ``name`` with noise of
     ``level`` times its size, and the frame's denoising weight (0 clean, 1 denoised)."""
     case = cases.make_case(name)
-    topo = MeshTopology(case.n_vertices, case.face_vertex_counts, case.face_vertex_indices)
     dented, truth = case.dented[FRAME], case.truth[FRAME]
     size = float(np.ptp(truth, axis=0).max())
     painted = (case.envelope > 0)[:, None]
@@ -59,7 +57,8 @@ def score(name: str, level: float) -> tuple[float, float]:
     with _weights() as seen:
         out = remove_dents(noisy, case.face_vertex_counts, case.face_vertex_indices,
                            case.envelope, mode=case.mode)
-    ratio = normal_residual_ratio(out[None], truth[None], noisy[None], case.envelope, topo)
+    ratio = normal_residual_ratio(out[None], truth[None], noisy[None], case.envelope,
+                                  case.topology)
     return ratio, max(seen, default=0.0)
 
 
@@ -147,8 +146,8 @@ def main(argv: list[str] | None = None) -> int:
                 r, j, den, mix, n = sequence(name, lv)
                 print(f"| {name} | {100 * lv:g} % | {r:.3f} | {j:.2f} | {den} of {n} | {mix} |")
         return 0
-    print(render(table(True), "dentfair (defaults), normal residual ratio; D: denoised",
-                 args.markdown))
+    print(render(table(True), "dentfair (defaults), normal residual ratio; D: denoised, "
+                 "~: blended", args.markdown))
     if args.compare:
         print()
         print(render(table(False), "the same with the light-noise rule off", args.markdown))

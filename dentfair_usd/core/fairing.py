@@ -890,6 +890,12 @@ def cotan_average(points: np.ndarray, region: Region, normals: np.ndarray) -> sp
     return (sp.diags(np.divide(1.0, total, out=np.zeros_like(total), where=total > 0)) @ w).tocsr()
 
 
+def median_edge_length(points: np.ndarray, topo: MeshTopology) -> float:
+    """Median length of ``topo``'s edges on ``points``, in the points' units."""
+    e = topo.edges
+    return float(np.median(np.linalg.norm(points[e[:, 0]] - points[e[:, 1]], axis=1)))
+
+
 def noise_level(points: np.ndarray, topo: MeshTopology, normals: np.ndarray, n_rows: int) -> float:
     """Robust high-frequency roughness of a surface, in edge lengths.
 
@@ -902,8 +908,7 @@ def noise_level(points: np.ndarray, topo: MeshTopology, normals: np.ndarray, n_r
     avg = umbrella_operator(topo)
     lap = np.einsum("ij,ij->i", avg @ points - points, normals)
     high = (lap - avg @ lap)[:n_rows]
-    e = topo.edges
-    h = float(np.median(np.linalg.norm(points[e[:, 0]] - points[e[:, 1]], axis=1)))
+    h = median_edge_length(points, topo)
     spread = 1.4826 * float(np.median(np.abs(high - np.median(high))))
     return spread / max(h, 1e-300)
 
@@ -923,8 +928,7 @@ def fit_noise_level(points: np.ndarray, topo: MeshTopology, normals: np.ndarray,
     rows = np.arange(0, n_rows, max(1, -(-n_rows // NOISE_SAMPLES)))
     if rows.size == 0:
         return 0.0
-    e = topo.edges
-    h = float(np.median(np.linalg.norm(points[e[:, 0]] - points[e[:, 1]], axis=1)))
+    h = median_edge_length(points, topo)
     return float(np.median(quadric_residual(points, topo, normals, rows))) / max(h, 1e-300)
 
 
@@ -1551,9 +1555,7 @@ def _fix_frame(
 
     # Step 2: fast curvature, seeds on the valley (or ridge).
     k_surface = fast_curvature(p, sub, normals)[:nr]
-    edges = sub.edges
-    h = float(np.median(np.linalg.norm(p[edges[:, 0]] - p[edges[:, 1]], axis=1)))
-    denoised = p is not p_in
+    h = median_edge_length(p, sub)
     seed_kwargs = dict(
         mode=options.mode, threshold=options.seed_threshold,
         smoothing=options.curvature_smoothing + (2 if denoised else 0),

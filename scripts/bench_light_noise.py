@@ -6,7 +6,9 @@ threshold; lighter noise (simulation jitter, a fine scan) sits below it. Each ro
 each column a noise sigma (as a fraction of the case's bounding size, on the painted vertices
 only), and each cell dentfair's normal residual ratio (``DESIGN.md``) with defaults; ``D``
 marks a frame worked on a denoised copy, ``~`` one blended from both fixes
-(``fairing.noise_weight`` between 0 and 1). ``--compare`` adds the same with the light-noise
+(``fairing.noise_weight`` between 0 and 1), ``a`` a clean one whose correction a shot's
+temporal window would average (light noise below the ramps; a single frame is not
+averaged). ``--compare`` adds the same with the light-noise
 rule off (``fairing.LIGHT_NOISE`` at infinity: only ``noise_level > NOISE_THRESHOLD``
 denoises, as before 2026-12-19). The noise is drawn with one seed, so the run is
 deterministic.
@@ -59,32 +61,35 @@ def score(name: str, level: float) -> tuple[float, float]:
                            case.envelope, mode=case.mode)
     ratio = normal_residual_ratio(out[None], truth[None], noisy[None], case.envelope,
                                   case.topology)
-    return ratio, max(seen, default=0.0)
+    return ratio, max(seen, default=0.0)  # one frame: its weight
 
 
 @contextlib.contextmanager
 def _weights() -> Iterator[list[float]]:
-    """The denoising weight of every frame fixed in the block, in order."""
+    """The denoising weight of every frame fixed in the block, in order; a clean frame whose
+    fix the temporal window averages (light noise below the ramps) counts as -1."""
     seen: list[float] = []
-    real = fairing._denoise_weight
+    real = fairing._noise_state
 
     def recording(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
-        seen.append(real(*args, **kwargs))
-        return seen[-1]
+        w, light = real(*args, **kwargs)
+        seen.append(-1.0 if w == 0.0 and light else w)
+        return w, light
 
-    fairing._denoise_weight = recording
+    fairing._noise_state = recording
     try:
         yield seen
     finally:
-        fairing._denoise_weight = real
+        fairing._noise_state = real
 
 
 SEQUENCE_LEVELS = (0.0001, 0.00015, 0.0002, 0.00025, 0.0005)
 
 
-def sequence(name: str, level: float) -> tuple[float, float, int, int, int]:
+def sequence(name: str, level: float) -> tuple[float, float, int, int, int, int]:
     """Case ``name``'s whole shot with noise of ``level`` times its size drawn on every frame:
-    (normal residual ratio, temporal jitter ratio, frames denoised, frames blended, frames)."""
+    (normal residual ratio, temporal jitter ratio, frames denoised, frames blended, clean
+    frames averaged by the window, frames)."""
     case = cases.make_case(name)
     size = float(np.ptp(case.truth[0], axis=0).max())
     painted = (case.envelope > 0)[None, :, None]
@@ -98,7 +103,8 @@ def sequence(name: str, level: float) -> tuple[float, float, int, int, int]:
     frames = seen[:case.n_frames]
     return (normal_residual_ratio(out, case.truth, noisy, case.envelope, case.topology),
             temporal_jitter_ratio(out, case.truth, noisy, case.envelope),
-            sum(w == 1.0 for w in frames), sum(0.0 < w < 1.0 for w in frames), len(frames))
+            sum(w == 1.0 for w in frames), sum(0.0 < w < 1.0 for w in frames),
+            sum(w < 0.0 for w in frames), len(frames))
 
 
 def table(rule_on: bool) -> dict[str, list[tuple[float, float]]]:
@@ -111,7 +117,7 @@ def table(rule_on: bool) -> dict[str, list[tuple[float, float]]]:
 
 
 def _mark(weight: float) -> str:
-    return " D" if weight == 1.0 else " ~" if weight > 0.0 else ""
+    return " D" if weight == 1.0 else " ~" if weight > 0.0 else " a" if weight < 0.0 else ""
 
 
 def render(rows: dict[str, list[tuple[float, float]]], title: str, markdown: bool) -> str:
@@ -139,15 +145,16 @@ def main(argv: list[str] | None = None) -> int:
                     help="score these cases' whole shots instead")
     args = ap.parse_args(argv)
     if args.sequence:
-        print("| case | noise | normal res. | jitter | frames denoised | blended |")
-        print("|---|---:|---:|---:|---:|---:|")
+        print("| case | noise | normal res. | jitter | frames denoised | blended | averaged |")
+        print("|---|---:|---:|---:|---:|---:|---:|")
         for name in args.sequence:
             for lv in SEQUENCE_LEVELS:
-                r, j, den, mix, n = sequence(name, lv)
-                print(f"| {name} | {100 * lv:g} % | {r:.3f} | {j:.2f} | {den} of {n} | {mix} |")
+                r, j, den, mix, avg, n = sequence(name, lv)
+                print(f"| {name} | {100 * lv:g} % | {r:.3f} | {j:.2f} | {den} of {n} | {mix} "
+                      f"| {avg} |")
         return 0
     print(render(table(True), "dentfair (defaults), normal residual ratio; D: denoised, "
-                 "~: blended", args.markdown))
+                 "~: blended, a: averaged in a shot", args.markdown))
     if args.compare:
         print()
         print(render(table(False), "the same with the light-noise rule off", args.markdown))

@@ -24,5 +24,16 @@ def test_light_noise_is_denoised_and_fixed():
 
 def test_a_lightly_noisy_shot_is_denoised_on_every_frame():
     with load_script("bench_light_noise") as bench:
-        ratio, jitter, denoised, blended, frames = bench.sequence("irregular", 0.0005)
-        assert denoised == frames == 16 and blended == 0 and ratio < 0.1 and jitter < 1.0
+        ratio, jitter, denoised, blended, averaged, frames = bench.sequence("irregular", 0.0005)
+        assert denoised == frames == 16 and blended == averaged == 0
+        assert ratio < 0.1 and jitter < 1.0
+
+
+def test_a_shot_under_the_lightest_noise_does_not_shimmer():
+    """The triangulated sphere with noise of 0.01 % of its size on every frame: below both
+    ramps, its clean fix followed the noise (jitter 12.97); measurable light noise now sends
+    every frame's correction through the temporal window."""
+    with load_script("bench_light_noise") as bench:
+        ratio, jitter, denoised, blended, averaged, frames = bench.sequence("sphere_tri", 0.0001)
+        assert averaged == frames == 16 and denoised == blended == 0
+        assert jitter < 1.1 and ratio < 0.1

@@ -402,14 +402,14 @@ def test_blended_frames_chunk_to_the_bytes_of_one_run(tmp_path):
                                                            case.dented.shape) * painted
     src = write_mesh_stage(tmp_path / "neck.usdc", case=replace(case, dented=noisy), frames=8)
     weights = []
-    real = fairing._denoise_weight
-    fairing._denoise_weight = lambda *a: weights.append(real(*a)) or weights[-1]
+    real = fairing._noise_state
+    fairing._noise_state = lambda *a: weights.append(state := real(*a)) or state
     try:
         window = {"temporal_window": 2}
         run_fix(FixRequest(input=str(src), output=str(tmp_path / "all.usdc"), overrides=window))
     finally:
-        fairing._denoise_weight = real
-    assert len(weights) >= 8 and all(0.0 < w < 1.0 for w in weights)
+        fairing._noise_state = real
+    assert len(weights) >= 8 and all(0.0 < w < 1.0 for w, _ in weights)
     full = _samples(tmp_path / "all.usdc")
     got: dict[float, bytes] = {}
     for frames, n in (([1001.0, 1002.0, 1003.0], 2), ([1004.0, 1005.0, 1006.0, 1007.0, 1008.0], 1)):

@@ -58,6 +58,7 @@ __all__ = [
     "cotan_average",
     "is_noisy",
     "noise_weight",
+    "noise_state",
     "denoise",
     "move_bound",
     "explicit_fairing",
@@ -836,6 +837,13 @@ NOISE_THRESHOLD = 0.05
 LIGHT_NOISE = 0.012
 FIT_NOISE = 0.008
 NOISE_BAND = 0.25
+# Below the ramps, a clean fix under light noise still shimmers (its seeds and its fill
+# judge follow the noise: temporal jitter 3-14 on the spheres at 0.01-0.015 % of the size);
+# where both estimators measure some noise, over these floors (the clean quality meshes: at
+# most 0.016 with the fit at 0.0004, and 0.0023 by the fit with the umbrella at 0.001), that
+# clean correction is averaged by the temporal window as a denoised fill is.
+LIGHT_FLOOR = 0.005
+FIT_FLOOR = 0.003
 NOISE_SAMPLES = 2000
 DENOISE_ITERATIONS = 30
 NOISY_MIN_COMPONENT = 12
@@ -950,13 +958,22 @@ def noise_weight(points: np.ndarray, topo: MeshTopology, normals: np.ndarray,
     switching between them. The ramps end at the thresholds: the clean fix under light noise
     shimmers (temporal jitter 3-21), and a frame above both keeps none of it.
     """
+    return noise_state(points, topo, normals, n_rows)[0]
+
+
+def noise_state(points: np.ndarray, topo: MeshTopology, normals: np.ndarray,
+                n_rows: int) -> tuple[float, bool]:
+    """:func:`noise_weight`, and whether the first ``n_rows`` carry measurable light noise:
+    :func:`noise_level` above ``LIGHT_FLOOR`` and :func:`fit_noise_level` above ``FIT_FLOOR``
+    (then a clean fix's correction is averaged by the temporal window too)."""
     level = noise_level(points, topo, normals, n_rows)
     if level > NOISE_THRESHOLD:
-        return 1.0
-    light = _ramp(level, LIGHT_NOISE)
-    if light == 0.0:
-        return 0.0
-    return min(light, _ramp(fit_noise_level(points, topo, normals, n_rows), FIT_NOISE))
+        return 1.0, True
+    if level <= min(LIGHT_FLOOR, LIGHT_NOISE * (1.0 - NOISE_BAND)):
+        return 0.0, False
+    fit = fit_noise_level(points, topo, normals, n_rows)
+    return (min(_ramp(level, LIGHT_NOISE), _ramp(fit, FIT_NOISE)),
+            level > LIGHT_FLOOR and fit > FIT_FLOOR)
 
 
 def is_noisy(points: np.ndarray, topo: MeshTopology, normals: np.ndarray, n_rows: int) -> bool:
@@ -1435,28 +1452,31 @@ HIGHER_ORDER_MARGIN = 0.02
 HIGHER_ORDER_KINKS = 0.5
 
 
-def _denoise_weight(points: np.ndarray, sub: MeshTopology, normals: np.ndarray,
-                    n_region: int, options: DentFairOptions) -> float:
-    """How much of the frame's fix is worked on a denoised copy of the region's ``points``."""
+def _noise_state(points: np.ndarray, sub: MeshTopology, normals: np.ndarray,
+                 n_region: int, options: DentFairOptions) -> tuple[float, bool]:
+    """How much of the frame's fix is worked on a denoised copy of the region's ``points``,
+    and whether its clean fix is averaged over frames too (:func:`noise_state`)."""
     if options.denoise != "auto":
-        return 0.0
-    return noise_weight(points, sub, normals, n_region)
+        return 0.0, False
+    return noise_state(points, sub, normals, n_region)
 
 
 def denoises_region(
     points: np.ndarray, envelope: np.ndarray, topo: MeshTopology, options: DentFairOptions,
     regions: RegionCache, *, left_handed: bool = False,
 ) -> bool:
-    """Whether :func:`dentfair_frame` would work this frame's painted region on a denoised
-    copy, wholly or in part (its first decision, made the same way; the rest of the frame is
-    not computed): then the frame has a fill for the temporal window.
+    """Whether :func:`dentfair_frame` would give this frame a fill for the temporal window:
+    where it works the painted region on a denoised copy, wholly or in part, or measures
+    light noise on it (its first decision, made the same way; the rest of the frame is not
+    computed).
 
     Parameters are those of :func:`dentfair_frame`.
     """
     region = regions.get(envelope > 0)
     p = np.asarray(points, dtype=np.float64)[region.vertices]
     normals = vertex_normals(p, region.topology, left_handed=left_handed)
-    return _denoise_weight(p, region.topology, normals, region.n_region, options) > 0.0
+    w, light = _noise_state(p, region.topology, normals, region.n_region, options)
+    return w > 0.0 or light
 
 
 # The guidance's quadric fit (which also gives the seeds' directions) spans this many rings on
@@ -1503,7 +1523,8 @@ def dentfair_frame(
     fill : (N, 3) float64 or None
         On a denoised region with a dent, the part of ``fixed - points`` that fills it (the
         fill's normal move from the denoised copy, envelope-weighted), which the temporal
-        window averages over frames (:mod:`~dentfair_usd.core.temporal`); None elsewhere.
+        window averages over frames (:mod:`~dentfair_usd.core.temporal`); on a clean region
+        under measurable light noise, the whole correction (Notes); None elsewhere.
     fill_normals : (N, 3) float64 or None
         With ``fill``: the unit vertex normals of ``points`` on the region's rows (zero
         elsewhere), along which the window turns the fills of other frames.
@@ -1512,19 +1533,30 @@ def dentfair_frame(
     -----
     Where the region's :func:`noise_weight` ``w`` lies strictly between 0 and 1 (light noise
     near a threshold), the frame is fixed both ways and the results blended, ``(1 - w)``
-    clean and ``w`` denoised (the fill scaled by ``w``).
+    clean and ``w`` denoised. Under measurable light noise (:func:`noise_state`) the clean
+    part's whole correction is returned in ``fill`` too, with the denoised fill scaled by
+    ``w``.
     """
     region = regions.get(envelope > 0)
     p = np.asarray(points, dtype=np.float64)[region.vertices]
     normals = vertex_normals(p, region.topology, left_handed=left_handed)
-    w = _denoise_weight(p, region.topology, normals, region.n_region, options)
-    if w in (0.0, 1.0):
+    w, light = _noise_state(p, region.topology, normals, region.n_region, options)
+    if w == 1.0 or not light:
         return _fix_frame(points, envelope, options, regions, left_handed, w == 1.0, normals)
     clean = _fix_frame(points, envelope, options, regions, left_handed, False, normals)
+    # Under light noise the clean fix's own choices shimmer from frame to frame: all of its
+    # correction goes to the temporal window, as a denoised frame's fill does.
+    rows = region.vertices[:region.n_region]
+    fill, fill_normals = np.zeros_like(clean[0]), np.zeros_like(clean[0])
+    fill[rows] = (1.0 - w) * (clean[0][rows] - np.asarray(points, dtype=np.float64)[rows])
+    fill_normals[rows] = normals[:region.n_region]
+    if w == 0.0:
+        return clean[0], clean[1], fill, fill_normals
     noisy = _fix_frame(points, envelope, options, regions, left_handed, True, normals)
-    fixed = (1.0 - w) * clean[0] + w * noisy[0]
-    fill = None if noisy[2] is None else w * noisy[2]
-    return fixed, (noisy if w >= 0.5 else clean)[1], fill, noisy[3]
+    if noisy[2] is not None:
+        fill += w * noisy[2]
+    return (1.0 - w) * clean[0] + w * noisy[0], (noisy if w >= 0.5 else clean)[1], fill, \
+        fill_normals
 
 
 def _fix_frame(

@@ -33,7 +33,9 @@ class FrameResult:
         Largest displacement, in the points' units.
     fill : (N, 3) float64 or None
         Where the painted region was denoised and a dent found: the part of ``points -
-        input`` that fills the dent, which ``temporal_window`` averages over frames
+        input`` that fills the dent; where it was fixed clean under measurable light noise
+        (:func:`~dentfair_usd.core.fairing.noise_state`): the whole correction. The part
+        ``temporal_window`` averages over frames
         (:class:`~dentfair_usd.core.temporal.TemporalWindow`); None otherwise.
     fill_normals : (N, 3) float64 or None
         With ``fill``: the input's unit vertex normals on the painted rows, zero elsewhere.
@@ -168,7 +170,8 @@ class DentFairer:
 
     def denoises(self, points: np.ndarray, envelope: np.ndarray) -> bool:
         """Whether :meth:`fix` may return a ``fill`` for this frame: the converged dentfair
-        path working the painted region on a denoised copy (the explicit sweeps and the
+        path working the painted region on a denoised copy, or clean under measurable light
+        noise (the explicit sweeps and the
         baselines never return one), decided at a fraction of the cost of the fix (about
         12 ms of 340 on the speed benchmark's frame)."""
         n = self.topology.n_vertices

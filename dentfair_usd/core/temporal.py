@@ -9,7 +9,9 @@ triangular weights ``K + 1 - |j|``, each carried to this frame's surface by the 
 between the input's vertex normals. Only the fill of a denoised region is averaged
 (:attr:`~dentfair_usd.core.pipeline.FrameResult.fill`): the denoising stays each frame's own
 (averaging it would add the neighbours' noise where noise is drawn anew every frame), and a
-clean region's fix is written as it is. Within ``K`` samples of a shot's end (its first or
+clean region's fix is written as it is, except under noise too light to denoise but
+measurable, where the clean fix's whole correction is averaged (its choices follow the
+noise). Within ``K`` samples of a shot's end (its first or
 last authored sample, or a change of topology) the window is cut short there, so it is
 shifted inward to the ``2 K + 1`` samples at that end and weighted half by a linear fit
 evaluated at the frame (:func:`end_weights`), which follows a moving dent where a cut

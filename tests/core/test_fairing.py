@@ -491,15 +491,18 @@ def test_light_noise_is_noisy_by_both_estimators_and_a_mesh_pattern_is_not():
     assert LIGHT_NOISE < umbrella < NOISE_THRESHOLD and fit > FIT_NOISE and noisy
 
 
-@pytest.mark.parametrize("umbrella, fit, weight", [
-    (0.2, None, 1.0),  # heavy noise: the first estimator alone
-    (0.005, None, 0.0),  # clean by the first: the second is not asked
-    (0.016, 0.0004, 0.0),  # a clean alternating-diagonal sphere
-    (0.016, 0.009, 1.0),  # light noise, above both thresholds
-    (0.0105, 0.009, 0.5),  # halfway up the first ramp (0.009 to 0.012)
-    (0.016, 0.0065, 0.25),  # a quarter up the second (0.006 to 0.008)
+@pytest.mark.parametrize("umbrella, fit, weight, light", [
+    (0.2, None, 1.0, True),  # heavy noise: the first estimator alone
+    (0.005, None, 0.0, False),  # clean by the first: the second is not asked
+    (0.016, 0.0004, 0.0, False),  # a clean alternating-diagonal sphere
+    (0.016, 0.009, 1.0, True),  # light noise, above both thresholds
+    (0.0105, 0.009, 0.5, True),  # halfway up the first ramp (0.009 to 0.012)
+    (0.016, 0.0065, 0.25, True),  # a quarter up the second (0.006 to 0.008)
+    (0.008, 0.004, 0.0, True),  # below the ramps, over both floors: averaged in a shot
+    (0.008, 0.002, 0.0, False),  # the fit under its floor
 ])
-def test_noise_weight_ramps_up_to_the_light_noise_thresholds(monkeypatch, umbrella, fit, weight):
+def test_noise_weight_ramps_up_to_the_light_noise_thresholds(monkeypatch, umbrella, fit, weight,
+                                                             light):
     from dentfair_usd.core import fairing
 
     asked = []
@@ -510,11 +513,15 @@ def test_noise_weight_ramps_up_to_the_light_noise_thresholds(monkeypatch, umbrel
     assert w == pytest.approx(weight)
     assert bool(asked) == (fit is not None)
     assert fairing.is_noisy(p, topo, vertex_normals(p, topo), len(p)) == (weight == 1.0)
+    state = fairing.noise_state(p, topo, vertex_normals(p, topo), len(p))
+    assert state[0] == pytest.approx(weight) and state[1] == light
 
 
 def test_a_frame_of_partial_noise_weight_blends_the_two_fixes(monkeypatch):
-    """Light noise near a threshold: (1 - w) of the clean fix and w of the denoised one, the
-    fill for the temporal window scaled by w."""
+    """Light noise near a threshold: (1 - w) of the clean fix and w of the denoised one. The
+    fill for the temporal window is the clean part's whole correction plus the denoised fill,
+    each scaled alike; a clean frame under measurable light noise gives its correction too,
+    and one without keeps none."""
     from dentfair_usd.core import cases, fairing
 
     case = cases.make_case("neck_tri")
@@ -522,14 +529,18 @@ def test_a_frame_of_partial_noise_weight_blends_the_two_fixes(monkeypatch):
     regions = fairing.RegionCache(case.topology)
     args = (p, case.envelope, case.topology, fairing.DentFairOptions(), regions)
     got = {}
-    for w in (0.0, 1.0, 0.3):
-        monkeypatch.setattr(fairing, "_denoise_weight", lambda *a, w=w: w)
-        got[w] = fairing.dentfair_frame(*args)
-    np.testing.assert_allclose(got[0.3][0], 0.7 * got[0.0][0] + 0.3 * got[1.0][0], atol=1e-12)
-    assert got[0.0][2] is None and got[1.0][2] is not None
-    np.testing.assert_allclose(got[0.3][2], 0.3 * got[1.0][2], atol=1e-12)
-    np.testing.assert_array_equal(got[0.3][3], got[1.0][3])
-    assert not np.allclose(got[0.0][0], got[1.0][0])
+    for w, light in ((0.0, False), (0.0, True), (1.0, True), (0.3, True)):
+        monkeypatch.setattr(fairing, "_noise_state", lambda *a, s=(w, light): s)
+        got[w, light] = fairing.dentfair_frame(*args)
+    clean, noisy = got[0.0, False], got[1.0, True]
+    assert clean[2] is None and noisy[2] is not None
+    np.testing.assert_array_equal(got[0.0, True][0], clean[0])
+    np.testing.assert_allclose(got[0.0, True][2], clean[0] - p, atol=1e-12)
+    np.testing.assert_allclose(got[0.3, True][0], 0.7 * clean[0] + 0.3 * noisy[0], atol=1e-12)
+    np.testing.assert_allclose(got[0.3, True][2], 0.7 * (clean[0] - p) + 0.3 * noisy[2],
+                               atol=1e-12)
+    np.testing.assert_array_equal(got[0.3, True][3], noisy[3])
+    assert not np.allclose(clean[0], noisy[0])
 
 
 def test_dent_zone_follows_the_valley_beyond_the_seeds(neck):

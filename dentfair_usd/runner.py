@@ -101,6 +101,9 @@ class FrameOutput:
         The fix's fill part and the input's normals (``None`` without a fill: nothing
         denoised), and the input; the writer averages the fills. A context sample of the
         window has no ``points`` and no ``source``.
+    steady : (R, 3) float32, optional
+        A clean frame's whole correction, which the writer's window averages where it pops
+        (:func:`~dentfair_usd.core.temporal.steady_share`).
     """
 
     path: str
@@ -114,6 +117,7 @@ class FrameOutput:
     fill: np.ndarray | None = None
     normals: np.ndarray | None = None
     source: np.ndarray | None = None
+    steady: np.ndarray | None = None
 
 
 @dataclass
@@ -185,8 +189,8 @@ def process_frame(input_path: str, t: float | None, plans: Sequence[Any],
     """Fix every mesh of ``plans`` at time ``t``; runs in a worker (or in process).
 
     For the meshes named in ``context``, ``t`` is only a sample of their temporal window:
-    their output carries the fill and normals, no points, and where the frame would not be
-    denoised (no fill to average) the fix is not computed at all.
+    their output carries the window's parts and normals, no points, and where the fix would
+    give none (``DentFairer.windowed``) it is not computed at all.
 
     The stage and each mesh's ``DentFairer`` are cached per process and reused across frames.
     """
@@ -205,24 +209,27 @@ def process_frame(input_path: str, t: float | None, plans: Sequence[Any],
         pts, env = reader.read(plan, t)
         rows = np.flatnonzero(env > 0)
         if plan.path in context:
-            res = fairer.fix(pts, env) if fairer.denoises(pts, env) else None
-            fill = None if res is None else _rows_f32(res.fill, rows)
-            out.append(FrameOutput(plan.path, t, None, 0, 0.0, 0.0, 0, fill=fill,
-                                   normals=None if fill is None else
-                                   _rows_f32(res.fill_normals, rows), rows=rows))
+            res = fairer.fix(pts, env) if fairer.windowed(env) else None
+            out.append(FrameOutput(plan.path, t, None, 0, 0.0, 0.0, 0, rows=rows,
+                                   **({} if res is None else _window_parts(res, rows))))
             continue
         res = fairer.fix(pts, env)
         fixed = res.points.astype(np.float32)
         painted = pts[rows]
         window = {}
         if plan.options.temporal_window > 0:
-            window = dict(fill=_rows_f32(res.fill, rows),
-                          normals=_rows_f32(res.fill_normals, rows),
-                          source=painted.astype(np.float32), rows=rows)
+            window = dict(_window_parts(res, rows), source=painted.astype(np.float32),
+                          rows=rows)
         _, rms, moved = _movement(fixed[rows], painted)
         out.append(FrameOutput(plan.path, t, fixed, int(res.n_seeds), float(res.max_correction),
                                rms, moved, **window))
     return out
+
+
+def _window_parts(res, rows: np.ndarray) -> dict[str, np.ndarray | None]:  # noqa: ANN001
+    """A ``FrameResult``'s parts for the temporal window, on the painted ``rows``."""
+    return dict(fill=_rows_f32(res.fill, rows), normals=_rows_f32(res.fill_normals, rows),
+                steady=_rows_f32(res.steady, rows))
 
 
 def _rows_f32(a: np.ndarray | None, rows: np.ndarray) -> np.ndarray | None:
@@ -636,9 +643,10 @@ class _MeshWindow:
         """Push one frame; yield the kept frames it completes, filtered, in time order."""
         if o.points is not None:
             self.pending[o.time] = o
-        for t, pts, changed in self.window.push(o.time, o.points, o.fill, o.normals, o.rows):
+        for t, pts, changed in self.window.push(o.time, o.points, o.fill, o.normals, o.rows,
+                                                o.steady):
             done = self.pending.pop(t)
-            if not changed:  # no fill in the window: the frame as the worker fixed it
+            if not changed:  # nothing averaged: the frame as the worker fixed it
                 yield done
                 continue
             fixed = pts.astype(np.float32)

@@ -27,7 +27,8 @@ every selected noisy case again with frame 0's noise carried by the surface to e
 changes over time are then the dent's alone, and the jitter ratio is measured against them.
 The ``dentfair`` rows go through its temporal window (``--temporal-window K``, default the
 option's; ``core.temporal.filter_results``) as ``dentfair fix`` writes them, and where that
-changed anything (a denoised region) a ``dentfair per frame`` row shows the fix before it;
+changed anything (a denoised region, or clean corrections that pop) a ``dentfair per frame``
+row shows the fix before it;
 ``ms/frame`` includes the window.
 ``ms/frame`` is the wall time of the per-frame call (set-up, done once per mesh, excluded);
 ``--stages`` rows time the whole CLI run, Python start-up and USD I/O included.
@@ -210,13 +211,15 @@ def bench_case(case: case_lib.DentCase, methods: list[str], window: int | None =
                 out = [r.points for r in results]
             P = np.stack(out)
             if (method == "dentfair" and window > 0
-                    and any(r.fill is not None for r in results)):
-                per_frame = {"method": PER_FRAME, **quality(P, T, D, e, topo),
-                             "ms_per_frame": 1e3 * elapsed / len(D)}
+                    and any(r.fill is not None or r.steady is not None for r in results)):
+                per_frame_ms = 1e3 * elapsed / len(D)
                 t0 = time.perf_counter()
-                P = filter_results(results, window)
+                filtered = filter_results(results, window)
                 elapsed += time.perf_counter() - t0
-                rows.append(per_frame)
+                if not np.array_equal(filtered, P):
+                    rows.append({"method": PER_FRAME, **quality(P, T, D, e, topo),
+                                 "ms_per_frame": per_frame_ms})
+                P = filtered
             row.update(quality(P, T, D, e, topo))
             row["ms_per_frame"] = 1e3 * elapsed / len(D)
         except Exception as exc:  # a failing method is a row, not the end of the benchmark

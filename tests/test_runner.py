@@ -420,6 +420,30 @@ def test_blended_frames_chunk_to_the_bytes_of_one_run(tmp_path):
     assert got == full
 
 
+def test_averaged_clean_corrections_chunk_to_the_bytes_of_one_run(tmp_path, monkeypatch):
+    """A clean shot whose corrections the window averages (the pop test forced on): chunks,
+    with their context, on 2 and 1 workers write one run's bytes, which differ from the
+    frames fixed alone."""
+    from dentfair_usd.core import cases, temporal
+
+    src = write_mesh_stage(tmp_path / "neck.usdc", case=cases.make_case("neck_quad"), frames=9)
+    monkeypatch.setattr(temporal, "POP_RAMP", (-1.0, 0.0))  # any pop averages fully
+    window = {"temporal_window": 2}
+    run_fix(FixRequest(input=str(src), output=str(tmp_path / "all.usdc"), overrides=window))
+    run_fix(FixRequest(input=str(src), output=str(tmp_path / "alone.usdc"),
+                       overrides={"temporal_window": 0}))
+    full, alone = _samples(tmp_path / "all.usdc"), _samples(tmp_path / "alone.usdc")
+    assert full.keys() == alone.keys() and any(full[t] != alone[t] for t in full)
+    got: dict[float, bytes] = {}
+    for frames, n in (([1001.0, 1002.0, 1003.0, 1004.0], 2), ([1005.0, 1006.0], 1),
+                      ([1007.0, 1008.0, 1009.0], 2)):
+        out = tmp_path / f"chunk{frames[0]:g}.usdc"
+        run_fix(FixRequest(input=str(src), output=str(out), frames=frames, workers=n,
+                           overrides=window))
+        got.update(_samples(out))
+    assert got == full
+
+
 def test_temporal_window_averages_the_noisy_fill_and_reports_the_written_correction(
         noisy_stage, tmp_path):
     from pxr import Sdf
@@ -442,8 +466,8 @@ def test_temporal_window_averages_the_noisy_fill_and_reports_the_written_correct
 
 
 def test_temporal_window_leaves_a_clean_mesh_as_each_frame_fixes_it(tmp_path):
-    """No fill is averaged where nothing is denoised: the same bytes, and a chunk's context
-    samples are tested for noise but not fixed."""
+    """Nothing is averaged where nothing is denoised and a clean shot's corrections do not
+    pop (a window shorter than 2 K + 1 samples never averages them): the same bytes."""
     from dentfair_usd.core import cases
 
     src = write_mesh_stage(tmp_path / "neck.usdc", case=cases.make_case("neck_tri"), frames=6)
@@ -456,19 +480,30 @@ def test_temporal_window_leaves_a_clean_mesh_as_each_frame_fixes_it(tmp_path):
     assert win.stats[PRIM][0] == plain.stats[PRIM][2]
 
 
-def test_context_frames_are_fixed_only_where_they_are_denoised(noisy_stage, tmp_path):
-    src = write_mesh_stage(tmp_path / "shot.usda", frames=3)
+def test_context_frames_carry_the_window_parts(noisy_stage, tmp_path):
+    """A context sample gives the window its parts on the painted rows: a clean frame its whole
+    correction, a denoised one its fill; where the fix gives none (the explicit sweeps) it is
+    not computed."""
+    from dentfair_usd.core import cases
     from dentfair_usd.usd.reading import open_stage, plan_meshes
+
+    src = write_mesh_stage(tmp_path / "shot.usda", case=cases.make_case("neck_tri"), frames=3)
 
     (clean,) = plan_meshes(open_stage(src), overrides={"temporal_window": 1})
     (out,) = process_frame(str(src), 1002.0, (clean,), (clean.path,))
-    assert out.points is None and out.fill is None and out.normals is None
+    assert out.points is None and out.fill is None
+    assert out.steady.shape == out.normals.shape == (out.rows.size, 3)
+    assert np.abs(out.steady).max() > 0
+    (explicit,) = plan_meshes(open_stage(src), overrides={"temporal_window": 1,
+                                                          "iterations": 5})
+    (out,) = process_frame(str(src), 1002.0, (explicit,), (explicit.path,))
+    assert out.points is None and out.fill is None and out.steady is None and out.normals is None
     (noisy,) = plan_meshes(open_stage(noisy_stage), overrides={"temporal_window": 1})
     (out,) = process_frame(str(noisy_stage), 1002.0, (noisy,), (noisy.path,))
     rows = out.rows
     assert 0 < rows.size < noisy.n_points  # the painted rows only
     assert out.points is None and out.fill.shape == out.normals.shape == (rows.size, 3)
-    assert np.abs(out.fill).max() > 0
+    assert np.abs(out.fill).max() > 0 and out.steady is None
 
 
 def test_shared_queues_one_task_for_a_starting_child():

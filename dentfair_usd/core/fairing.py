@@ -68,7 +68,6 @@ __all__ = [
     "cotan_mean_curvature",
     "half_max_radius",
     "dentfair_frame",
-    "denoises_region",
     "guidance_rings",
 ]
 
@@ -1461,24 +1460,6 @@ def _noise_state(points: np.ndarray, sub: MeshTopology, normals: np.ndarray,
     return noise_state(points, sub, normals, n_region)
 
 
-def denoises_region(
-    points: np.ndarray, envelope: np.ndarray, topo: MeshTopology, options: DentFairOptions,
-    regions: RegionCache, *, left_handed: bool = False,
-) -> bool:
-    """Whether :func:`dentfair_frame` would give this frame a fill for the temporal window:
-    where it works the painted region on a denoised copy, wholly or in part, or measures
-    light noise on it (its first decision, made the same way; the rest of the frame is not
-    computed).
-
-    Parameters are those of :func:`dentfair_frame`.
-    """
-    region = regions.get(envelope > 0)
-    p = np.asarray(points, dtype=np.float64)[region.vertices]
-    normals = vertex_normals(p, region.topology, left_handed=left_handed)
-    w, light = _noise_state(p, region.topology, normals, region.n_region, options)
-    return w > 0.0 or light
-
-
 # The guidance's quadric fit (which also gives the seeds' directions) spans this many rings on
 # a clean region, 2 (the estimator's default) on a denoised one. One ring is the more local
 # fit, and on a clean surface no less accurate for the guidance: measured against 2, the clean
@@ -1503,7 +1484,7 @@ def dentfair_frame(
     regions: RegionCache,
     *,
     left_handed: bool = False,
-) -> tuple[np.ndarray, int, np.ndarray | None, np.ndarray | None]:
+) -> tuple[np.ndarray, int, np.ndarray | None, np.ndarray | None, bool]:
     """Remove dents from one frame with the seed's method (paper steps 1-7).
 
     Parameters
@@ -1526,8 +1507,12 @@ def dentfair_frame(
         window averages over frames (:mod:`~dentfair_usd.core.temporal`); on a clean region
         under measurable light noise, the whole correction (Notes); None elsewhere.
     fill_normals : (N, 3) float64 or None
-        With ``fill``: the unit vertex normals of ``points`` on the region's rows (zero
-        elsewhere), along which the window turns the fills of other frames.
+        With ``fill``, or on a clean frame: the unit vertex normals of ``points`` on the
+        region's rows (zero elsewhere), along which the window turns other frames' parts.
+    clean : bool
+        Fixed without denoising or light noise: the temporal window may average the whole
+        correction where it pops between frames
+        (:func:`~dentfair_usd.core.temporal.steady_share`).
 
     Notes
     -----
@@ -1541,22 +1526,26 @@ def dentfair_frame(
     p = np.asarray(points, dtype=np.float64)[region.vertices]
     normals = vertex_normals(p, region.topology, left_handed=left_handed)
     w, light = _noise_state(p, region.topology, normals, region.n_region, options)
-    if w == 1.0 or not light:
-        return _fix_frame(points, envelope, options, regions, left_handed, w == 1.0, normals)
+    if w == 1.0:
+        return (*_fix_frame(points, envelope, options, regions, left_handed, True, normals),
+                False)
     clean = _fix_frame(points, envelope, options, regions, left_handed, False, normals)
+    rows = region.vertices[:region.n_region]
+    fill_normals = np.zeros_like(clean[0])
+    fill_normals[rows] = normals[:region.n_region]
+    if not light:
+        return clean[0], clean[1], None, fill_normals, True
     # Under light noise the clean fix's own choices shimmer from frame to frame: all of its
     # correction goes to the temporal window, as a denoised frame's fill does.
-    rows = region.vertices[:region.n_region]
-    fill, fill_normals = np.zeros_like(clean[0]), np.zeros_like(clean[0])
+    fill = np.zeros_like(clean[0])
     fill[rows] = (1.0 - w) * (clean[0][rows] - np.asarray(points, dtype=np.float64)[rows])
-    fill_normals[rows] = normals[:region.n_region]
     if w == 0.0:
-        return clean[0], clean[1], fill, fill_normals
+        return clean[0], clean[1], fill, fill_normals, False
     noisy = _fix_frame(points, envelope, options, regions, left_handed, True, normals)
     if noisy[2] is not None:
         fill += w * noisy[2]
-    return (1.0 - w) * clean[0] + w * noisy[0], (noisy if w >= 0.5 else clean)[1], fill, \
-        fill_normals
+    return ((1.0 - w) * clean[0] + w * noisy[0], (noisy if w >= 0.5 else clean)[1], fill,
+            fill_normals, False)
 
 
 def _fix_frame(

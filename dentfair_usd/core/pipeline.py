@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .fairing import RegionCache, denoises_region, dentfair_frame
+from .fairing import RegionCache, dentfair_frame
 from .options import DentFairOptions
 from .smoothing import laplacian_smooth, taubin_smooth
 from .topology import MeshTopology
@@ -38,7 +38,12 @@ class FrameResult:
         ``temporal_window`` averages over frames
         (:class:`~dentfair_usd.core.temporal.TemporalWindow`); None otherwise.
     fill_normals : (N, 3) float64 or None
-        With ``fill``: the input's unit vertex normals on the painted rows, zero elsewhere.
+        With ``fill`` or ``steady``: the input's unit vertex normals on the painted rows, zero
+        elsewhere.
+    steady : (N, 3) float64 or None
+        On a clean frame of the converged dentfair path with a temporal window: ``points -
+        input``, the whole correction, which the window averages only where it pops between
+        frames (:func:`~dentfair_usd.core.temporal.steady_share`); None otherwise.
     """
 
     points: np.ndarray
@@ -46,6 +51,7 @@ class FrameResult:
     max_correction: float
     fill: np.ndarray | None = None
     fill_normals: np.ndarray | None = None
+    steady: np.ndarray | None = None
 
 
 def validate_points(points: object, n_vertices: int | None = None) -> np.ndarray:
@@ -130,13 +136,13 @@ class DentFairer:
             return FrameResult(out, 0, 0.0)
         if opt.method != "dentfair":
             e = e * strength  # the baselines: strength scales every step (eq. 2)
-        n_seeds, fill, fill_normals = 0, None, None
+        n_seeds, fill, fill_normals, clean = 0, None, None, False
         if opt.method == "laplacian":
             fixed = laplacian_smooth(out, self.topology, e, opt.baseline_iterations)
         elif opt.method == "taubin":
             fixed = taubin_smooth(out, self.topology, e, opt.baseline_iterations)
         else:
-            fixed, n_seeds, fill, fill_normals = dentfair_frame(
+            fixed, n_seeds, fill, fill_normals, clean = dentfair_frame(
                 out, e, self.topology, opt, self._regions, left_handed=self.left_handed
             )
             if strength != 1.0:  # the fraction of the converged correction applied
@@ -146,8 +152,13 @@ class DentFairer:
         frozen = e <= 0
         fixed[frozen] = out[frozen]
         delta = np.linalg.norm(fixed - out, axis=1)
+        steady = None
+        if clean and opt.temporal_window > 0 and opt.iterations == 0:
+            steady = fixed - out
+        elif fill is None:
+            fill_normals = None
         return FrameResult(fixed, n_seeds, float(delta.max()) if delta.size else 0.0, fill,
-                           fill_normals)
+                           fill_normals, steady)
 
     def fix_sequence(self, frames: np.ndarray, envelope: np.ndarray) -> np.ndarray:
         """Remove dents from every frame of a shot held in memory, with the temporal window
@@ -168,19 +179,15 @@ class DentFairer:
         return filter_results([self.fix(p, envelope) for p in frames],
                               self.options.temporal_window)
 
-    def denoises(self, points: np.ndarray, envelope: np.ndarray) -> bool:
-        """Whether :meth:`fix` may return a ``fill`` for this frame: the converged dentfair
-        path working the painted region on a denoised copy, or clean under measurable light
-        noise (the explicit sweeps and the
-        baselines never return one), decided at a fraction of the cost of the fix (about
-        12 ms of 340 on the speed benchmark's frame)."""
-        n = self.topology.n_vertices
-        e = validate_envelope(envelope, n)
-        if (self.options.method != "dentfair" or self.options.iterations > 0
-                or not np.any(e > 0) or float(self.options.strength) == 0.0):
-            return False
-        return denoises_region(validate_points(points, n).astype(np.float64), e, self.topology,
-                               self.options, self._regions, left_handed=self.left_handed)
+    def windowed(self, envelope: np.ndarray) -> bool:
+        """Whether :meth:`fix` gives every frame with this envelope a part for the temporal
+        window (a ``fill`` or a ``steady`` correction): the converged dentfair path with a
+        window, painted vertices and a strength. A farm chunk's context samples are fixed
+        only then (the explicit sweeps and the baselines never give one)."""
+        opt = self.options
+        e = validate_envelope(envelope, self.topology.n_vertices)
+        return (opt.method == "dentfair" and opt.iterations == 0 and opt.temporal_window > 0
+                and bool(np.any(e > 0)) and float(opt.strength) != 0.0)
 
 
 def remove_dents(

@@ -31,7 +31,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["rotate_between", "window_weights", "end_weights", "TemporalWindow",
+__all__ = ["rotate_between", "window_weights", "end_weights", "steady_share", "TemporalWindow",
            "filter_sequence", "filter_results"]
 
 # At a shot's ends the window is shifted inward to its full 2 K + 1 samples and its weights
@@ -42,6 +42,19 @@ __all__ = ["rotate_between", "window_weights", "end_weights", "TemporalWindow",
 # the noisy cases' mean residual 0.2472 -> 0.2440. The fit alone (1) took ridge_quad from 0.94
 # to 1.07; the shifted window alone (0), which lags the dent, gave 1.9-5.8.
 END_FIT = 0.5
+
+# A clean frame's correction is averaged by steady_share: by 0 where the largest second
+# difference in time of the window's corrections is at most POP_RAMP[0] times their smooth
+# trend's (a least-squares quadratic in time over the window), by 1 from POP_RAMP[1] times.
+# A dent moving smoothly but fast reads up to 2.19 (the sample stages, 24 frames); a decision
+# switching between two frames reads more. Measured on the hold-out shots of 30 frames
+# (bench_holdout.py, clean), jitter: wavy_quad 15.35 -> 1.07, sphere_quad 9.10 -> 1.69,
+# sphere_tri 15.01 -> 1.65, irregular 1.98 -> 1.27, neck_tri 1.33 -> 1.27, neck_quad 1.38 ->
+# 1.36; the quality shots and the sample stages are unchanged. A ramp from 2 to 4 took the
+# necks to 1.22 and 1.16 but the wrinkle stage from 0.016 to 0.020; from 1.5 to 3, the necks
+# to 0.94 and irregular to 1.00, but the stages' smooth motion too: neck.usda 0.072 ->
+# 0.120, wrinkle.usda 0.016 -> 0.071.
+POP_RAMP = (2.25, 4.5)
 
 
 def rotate_between(vectors: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -87,6 +100,42 @@ def window_weights(offsets: np.ndarray, half_width: int) -> np.ndarray:
         raise ValueError(f"offsets must lie within +-{half_width}, got {offsets}")
     w = (half_width + 1 - j).astype(np.float64)
     return w / w.sum()
+
+
+def steady_share(parts: np.ndarray, offsets: np.ndarray) -> float:
+    """How much of a clean frame's correction the window replaces by its average: a ramp over
+    ``POP_RAMP`` of how much more sharply the corrections change between frames than their
+    smooth trend does.
+
+    A correction that follows a moving dent changes smoothly in time, and averaging it over
+    frames would blur the dent; one whose decisions (which fill, how wide a zone) change
+    between two frames pops, and the average smooths the step over the window.
+
+    Parameters
+    ----------
+    parts : (W, R, 3) float, W >= 5
+        The window's corrections on the same rows, in time order.
+    offsets : (W,) int
+        Their sample offsets from the centre.
+
+    Returns
+    -------
+    float in [0, 1]
+        0 where the largest second difference (norm over the rows) is at most ``POP_RAMP[0]``
+        times twice the norm of the least-squares quadratic's second-order coefficient.
+    """
+    c = np.asarray(parts, dtype=np.float64)
+    x = np.asarray(offsets, dtype=np.float64)
+    basis = np.stack([np.ones_like(x), x, x * x], axis=1)
+    curve = np.einsum("w,wrc->rc", np.linalg.pinv(basis)[2], c)
+    trend = 2.0 * float(np.sqrt(np.sum(curve**2)))
+    d2 = c[2:] - 2.0 * c[1:-1] + c[:-2]
+    pops = float(np.sqrt(np.max(np.sum(d2**2, axis=(1, 2)))))
+    if pops == 0.0:
+        return 0.0
+    lo, hi = POP_RAMP
+    ratio = pops / trend if trend > 0.0 else np.inf
+    return float(np.clip((ratio - lo) / (hi - lo), 0.0, 1.0))
 
 
 def end_weights(offsets: np.ndarray, at: int, half_width: int, fit: float = END_FIT
@@ -152,12 +201,13 @@ class TemporalWindow:
             raise ValueError("times must be strictly ascending")
         self.keep = set(keep)
         self.k = int(half_width)
-        self._held: deque = deque()  # (index, points, part, normals, rows)
+        self._held: deque = deque()  # (index, points, part, normals, rows, steady)
         self._next = 0  # index of the next time to be pushed
         self._emit = 0  # index of the next time to be filtered
 
     def push(self, time: float, points: np.ndarray | None, part: np.ndarray | None,
              normals: np.ndarray | None, rows: np.ndarray | None = None,
+             steady: np.ndarray | None = None,
              ) -> Iterator[tuple[float, np.ndarray, bool]]:
         """Add one frame; yield each kept frame it completes.
 
@@ -177,6 +227,10 @@ class TemporalWindow:
         rows : (R,) int, optional
             The rows ``part`` and ``normals`` give (distinct; the others' part is zero), so a
             frame holds only its painted rows.
+        steady : (N, 3) float, or (R, 3) with ``rows``; None for none
+            A clean frame's whole correction (with ``part`` None). Where every sample of a
+            full window (``2 K + 1``) has one, on the same rows, and none has a ``part``, the
+            kept frame's correction moves toward their average by :func:`steady_share`.
 
         Yields
         ------
@@ -197,7 +251,8 @@ class TemporalWindow:
         # rows: 12 bytes a vertex a frame for a float32 fix, and 24 a painted row with a part.
         self._held.append((self._next, None if points is None else np.asarray(points),
                            _f32(part), _f32(normals),
-                           None if rows is None else np.asarray(rows, dtype=np.int64)))
+                           None if rows is None else np.asarray(rows, dtype=np.int64),
+                           _f32(steady)))
         self._next += 1
         yield from self._ready(self._next - 1)
 
@@ -228,26 +283,23 @@ class TemporalWindow:
                 yield (self.times[centre], *self._filtered(centre))
 
     def _filtered(self, centre: int) -> tuple[np.ndarray, bool]:
-        first, final, mid = self._span(centre)
+        first, final, _ = self._span(centre)
         window = [h for h in self._held if first <= h[0] <= final]
-        _, points, own, n0, own_rows = next(h for h in window if h[0] == centre)
+        _, points, own, n0, own_rows, _ = next(h for h in window if h[0] == centre)
         if points is None:
             raise ValueError(f"kept frame {self.times[centre]} was pushed without its points")
         if all(h[2] is None for h in window):
-            return points, False
+            return self._steadied(centre, window)
         out = np.array(points, dtype=np.float64)
         target = None
         if n0 is not None:  # the centre's normals on every row (zero where it has none)
             target = np.zeros(out.shape, dtype=np.float32)
             target[slice(None) if own_rows is None else own_rows] = n0
-        if mid == centre:
-            w = window_weights(np.array([h[0] - centre for h in window]), self.k)
-        else:
-            w = end_weights(np.array([h[0] - mid for h in window]), centre - mid, self.k)
+        w = self._weights(centre, window)
         # The change: the average less this frame's own part; exactly 0 where no part moves
         # a row, and for K = 0.
         delta = np.zeros_like(out)
-        for wj, (j, _, part, nj, rows) in zip(w, window, strict=True):
+        for wj, (j, _, part, nj, rows, _) in zip(w, window, strict=True):
             if part is None:
                 continue
             at = slice(None) if rows is None else rows
@@ -256,6 +308,37 @@ class TemporalWindow:
         if own is not None:
             delta[slice(None) if own_rows is None else own_rows] -= own
         return out + delta, True
+
+    def _weights(self, centre: int, window: list) -> np.ndarray:
+        _, _, mid = self._span(centre)
+        if mid == centre:
+            return window_weights(np.array([h[0] - centre for h in window]), self.k)
+        return end_weights(np.array([h[0] - mid for h in window]), centre - mid, self.k)
+
+    def _steadied(self, centre: int, window: list) -> tuple[np.ndarray, bool]:
+        """A window without fills: the kept frame's own fix, or its correction moved toward
+        the window's average where the corrections pop (:func:`steady_share`)."""
+        own = next(h for h in window if h[0] == centre)
+        points, n0, rows = own[1], own[3], own[4]
+        if (len(window) != 2 * self.k + 1 or self.k < 2 or n0 is None
+                or any(h[5] is None or h[3] is None for h in window)
+                or any(not _same_rows(h[4], rows) for h in window)):
+            return points, False
+        share = steady_share(np.stack([h[5] for h in window]),
+                             np.array([h[0] - centre for h in window]))
+        if share == 0.0:
+            return points, False
+        at = slice(None) if rows is None else rows
+        average = np.zeros(n0.shape)
+        for wj, h in zip(self._weights(centre, window), window, strict=True):
+            average += wj * (h[5] if h[0] == centre else rotate_between(h[5], h[3], n0))
+        out = np.array(points, dtype=np.float64)
+        out[at] += share * (average - own[5])
+        return out, True
+
+
+def _same_rows(a: np.ndarray | None, b: np.ndarray | None) -> bool:
+    return a is b or (a is not None and b is not None and np.array_equal(a, b))
 
 
 def _f32(a: np.ndarray | None) -> np.ndarray | None:
@@ -275,7 +358,8 @@ def filter_results(results: Sequence, half_width: int) -> np.ndarray:
     win = TemporalWindow(range(n), range(n), half_width)
     out = np.empty((n, *np.shape(results[0].points)), dtype=np.float64) if n else np.empty(0)
     for t, r in enumerate(results):
-        for i, pts, _ in win.push(t, r.points, r.fill, r.fill_normals):
+        for i, pts, _ in win.push(t, r.points, r.fill, r.fill_normals,
+                                  steady=getattr(r, "steady", None)):
             out[i] = pts
     return out
 

@@ -243,15 +243,15 @@ def test_a_wrinkle_on_a_noisy_wave_is_seeded_against_the_background(triangles):
                                          case.topology) < 0.5
 
 
-def test_fill_part_and_denoise_decision_on_noisy_and_clean_frames():
+def test_window_parts_of_noisy_and_clean_frames():
     from dentfair_usd.core import cases
 
     noisy = cases.make_case("neck_tri_noisy")
     fairer = DentFairer(noisy.face_vertex_counts, noisy.face_vertex_indices, noisy.n_vertices,
                         DentFairOptions(mode=noisy.mode))
     res = fairer.fix(noisy.dented[0], noisy.envelope)
-    assert fairer.denoises(noisy.dented[0], noisy.envelope)
-    assert res.n_seeds > 0 and res.fill is not None
+    assert fairer.windowed(noisy.envelope)
+    assert res.n_seeds > 0 and res.fill is not None and res.steady is None
     painted = noisy.envelope > 0
     assert np.abs(res.fill[painted]).max() > 0 and not res.fill[~painted].any()
     # The fill is part of the correction, and the normals are the input's, unit, painted only.
@@ -266,12 +266,20 @@ def test_fill_part_and_denoise_decision_on_noisy_and_clean_frames():
     fairer = DentFairer(clean.face_vertex_counts, clean.face_vertex_indices, clean.n_vertices,
                         DentFairOptions(mode=clean.mode))
     res = fairer.fix(clean.dented[0], clean.envelope)
-    assert res.n_seeds > 0 and res.fill is None and res.fill_normals is None
-    assert not fairer.denoises(clean.dented[0], clean.envelope)
+    # A clean frame: no fill, its whole correction for the window's pop test, the normals.
+    assert res.n_seeds > 0 and res.fill is None and fairer.windowed(clean.envelope)
+    np.testing.assert_array_equal(res.steady, res.points - clean.dented[0])
+    n = np.linalg.norm(res.fill_normals, axis=1)
+    assert np.allclose(n[clean.envelope > 0], 1.0) and not n[clean.envelope <= 0].any()
     explicit = DentFairer(noisy.face_vertex_counts, noisy.face_vertex_indices,
                           noisy.n_vertices, DentFairOptions(mode=noisy.mode, iterations=5))
-    assert not explicit.denoises(noisy.dented[0], noisy.envelope)
-    assert explicit.fix(noisy.dented[0], noisy.envelope).fill is None
+    assert not explicit.windowed(noisy.envelope)
+    got = explicit.fix(noisy.dented[0], noisy.envelope)
+    assert got.fill is None and got.steady is None and got.fill_normals is None
+    unwindowed = DentFairer(clean.face_vertex_counts, clean.face_vertex_indices,
+                            clean.n_vertices, DentFairOptions(mode=clean.mode, temporal_window=0))
+    assert not unwindowed.windowed(clean.envelope)
+    assert unwindowed.fix(clean.dented[0], clean.envelope).steady is None
 
 
 def test_a_denoised_frame_is_its_seedless_denoising_plus_its_fill():

@@ -7,6 +7,7 @@ from dentfair_usd.core.temporal import (
     filter_results,
     filter_sequence,
     rotate_between,
+    steady_share,
     window_weights,
 )
 
@@ -232,3 +233,48 @@ def test_filter_results_takes_frame_results_with_or_without_a_fill():
     n = normals.copy()
     n[2] = 0.0
     assert np.array_equal(filter_results(results, 2), filter_sequence(fixed, zero, n, 2))
+
+
+def test_steady_share_is_zero_along_a_smooth_trend_and_one_at_a_step():
+    rng = np.random.default_rng(4)
+    shape = rng.normal(size=(30, 3))
+    j = np.arange(-5, 6)
+    smooth = (1.0 + 0.1 * j + 0.02 * j**2)[:, None, None] * shape  # a dent growing smoothly
+    assert steady_share(smooth, j) == 0.0
+    step = smooth + np.where(j >= 1, 0.2, 0.0)[:, None, None] * shape[::-1]  # a switch
+    assert steady_share(step, j) == 1.0
+    assert steady_share(np.zeros((11, 30, 3)), j) == 0.0
+    still = np.broadcast_to(shape, (11, 30, 3)).copy()
+    still[5] += 1e-3 * shape  # one frame off a constant correction: no trend to follow
+    assert steady_share(still, j) == 1.0
+
+
+def test_a_clean_window_averages_the_corrections_only_where_they_pop():
+    rng = np.random.default_rng(5)
+    n, k, frames = 30, 2, 9
+    shape, normals = rng.normal(size=(n, 3)), np.tile([0.0, 0.0, 1.0], (n, 1))
+    t = np.arange(frames)
+
+    def run(parts, window=k):
+        source = rng.normal(size=(n, 3))
+        win = TemporalWindow(range(frames), range(frames), window)
+        out = {}
+        for i in range(frames):
+            for time, pts, changed in win.push(i, source + parts[i], None, normals,
+                                               steady=parts[i]):
+                out[time] = (pts, changed, source + parts[time])
+        return out
+
+    smooth = (0.5 + 0.05 * t + 0.01 * t**2)[:, None, None] * shape
+    for pts, changed, fixed in run(smooth).values():
+        assert not changed and np.array_equal(pts, fixed)
+    popped = smooth + np.where(t >= 4, 0.2, 0.0)[:, None, None] * shape[::-1]
+    out = run(popped)
+    assert out[4][1] and not np.allclose(out[4][0], out[4][2])
+    # The frame moves toward the triangle-weighted average of its window's corrections.
+    avg = np.tensordot(window_weights(np.arange(-k, k + 1), k), popped[2:7], axes=1)
+    share = steady_share(popped[2:7], np.arange(-k, k + 1))
+    np.testing.assert_allclose(out[4][0], out[4][2] + share * (avg - popped[4]), atol=1e-5)
+    # A shot shorter than 2 K + 1 samples is never averaged.
+    for pts, changed, fixed in run(popped, window=5).values():
+        assert not changed and np.array_equal(pts, fixed)

@@ -444,6 +444,28 @@ def test_averaged_clean_corrections_chunk_to_the_bytes_of_one_run(tmp_path, monk
     assert got == full
 
 
+def test_a_short_clean_shot_chunks_to_the_bytes_of_one_run(tmp_path, monkeypatch):
+    """A shot of 7 samples under K = 5: the pop test spans all 7 (K = 3), in one run and in
+    chunks alike."""
+    from dentfair_usd.core import cases, temporal
+
+    src = write_mesh_stage(tmp_path / "neck.usdc", case=cases.make_case("neck_tri"), frames=7)
+    monkeypatch.setattr(temporal, "POP_RAMP", (-1.0, 0.0))  # any pop averages fully
+    window = {"temporal_window": 5}
+    run_fix(FixRequest(input=str(src), output=str(tmp_path / "all.usdc"), overrides=window))
+    run_fix(FixRequest(input=str(src), output=str(tmp_path / "alone.usdc"),
+                       overrides={"temporal_window": 0}))
+    full, alone = _samples(tmp_path / "all.usdc"), _samples(tmp_path / "alone.usdc")
+    assert any(full[t] != alone[t] for t in full)
+    got: dict[float, bytes] = {}
+    for frames in ([1001.0, 1002.0], [1003.0, 1004.0, 1005.0], [1006.0, 1007.0]):
+        out = tmp_path / f"chunk{frames[0]:g}.usdc"
+        run_fix(FixRequest(input=str(src), output=str(out), frames=frames, workers=1,
+                           overrides=window))
+        got.update(_samples(out))
+    assert got == full
+
+
 def test_temporal_window_averages_the_noisy_fill_and_reports_the_written_correction(
         noisy_stage, tmp_path):
     from pxr import Sdf

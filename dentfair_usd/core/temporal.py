@@ -256,24 +256,41 @@ class TemporalWindow:
         self._next += 1
         yield from self._ready(self._next - 1)
 
-    def _span(self, centre: int) -> tuple[int, int, int]:
-        """First and last sample of ``centre``'s window, and the window's own centre.
+    def _span(self, centre: int, k: int | None = None) -> tuple[int, int, int]:
+        """First and last sample of ``centre``'s window of half-width ``k`` (default ``K``),
+        and the window's own centre.
 
-        Fewer than ``K`` samples on one side means a shot's end there (a chunk's context
-        reaches ``K`` samples past it otherwise): the window is then the ``2 K + 1`` samples
+        Fewer than ``k`` samples on one side means a shot's end there (a chunk's context
+        reaches ``K`` samples past it otherwise): the window is then the ``2 k + 1`` samples
         at that end, if there are as many.
         """
-        n, k = len(self.times), self.k
+        n = len(self.times)
+        k = self.k if k is None else k
         if n >= 2 * k + 1 and not k <= centre <= n - 1 - k:
             mid = min(max(centre, k), n - 1 - k)
             return mid - k, mid + k, mid
         return max(0, centre - k), min(n - 1, centre + k), centre
 
+    def _steady_k(self) -> int:
+        """The pop test's half-width: ``K``, or on a shot of fewer than ``2 K + 1`` samples
+        the largest whose window fits in it (a chunk of such a shot holds all of it)."""
+        return min(self.k, (len(self.times) - 1) // 2)
+
+    def _reach(self, centre: int) -> tuple[int, int]:
+        """First and last sample the kept frame ``centre`` reads: its window's, and the pop
+        test's where that is narrower and shifted inside a short shot."""
+        first, final, _ = self._span(centre)
+        k = self._steady_k()
+        if k < self.k:
+            lo, hi, _ = self._span(centre, k)
+            first, final = min(first, lo), max(final, hi)
+        return first, final
+
     def _ready(self, last: int) -> Iterator[tuple[float, np.ndarray, bool]]:
         end = last == len(self.times) - 1
         while self._emit < len(self.times):
             centre = self._emit
-            first, final, _ = self._span(centre)
+            first, final = self._reach(centre)
             if final > last and not end:
                 break
             self._emit += 1
@@ -289,7 +306,13 @@ class TemporalWindow:
         if points is None:
             raise ValueError(f"kept frame {self.times[centre]} was pushed without its points")
         if all(h[2] is None for h in window):
-            return self._steadied(centre, window)
+            k = self._steady_k()
+            if k < self.k:  # a short shot: the pop test's own, full window
+                lo, hi, _ = self._span(centre, k)
+                window = [h for h in self._held if lo <= h[0] <= hi]
+                if any(h[2] is not None for h in window):
+                    return points, False
+            return self._steadied(centre, window, k)
         out = np.array(points, dtype=np.float64)
         target = None
         if n0 is not None:  # the centre's normals on every row (zero where it has none)
@@ -309,18 +332,20 @@ class TemporalWindow:
             delta[slice(None) if own_rows is None else own_rows] -= own
         return out + delta, True
 
-    def _weights(self, centre: int, window: list) -> np.ndarray:
-        _, _, mid = self._span(centre)
+    def _weights(self, centre: int, window: list, k: int | None = None) -> np.ndarray:
+        k = self.k if k is None else k
+        _, _, mid = self._span(centre, k)
         if mid == centre:
-            return window_weights(np.array([h[0] - centre for h in window]), self.k)
-        return end_weights(np.array([h[0] - mid for h in window]), centre - mid, self.k)
+            return window_weights(np.array([h[0] - centre for h in window]), k)
+        return end_weights(np.array([h[0] - mid for h in window]), centre - mid, k)
 
-    def _steadied(self, centre: int, window: list) -> tuple[np.ndarray, bool]:
-        """A window without fills: the kept frame's own fix, or its correction moved toward
-        the window's average where the corrections pop (:func:`steady_share`)."""
+    def _steadied(self, centre: int, window: list, k: int) -> tuple[np.ndarray, bool]:
+        """A window of half-width ``k`` without fills: the kept frame's own fix, or its
+        correction moved toward the window's average where the corrections pop
+        (:func:`steady_share`)."""
         own = next(h for h in window if h[0] == centre)
         points, n0, rows = own[1], own[3], own[4]
-        if (len(window) != 2 * self.k + 1 or self.k < 2 or n0 is None
+        if (len(window) != 2 * k + 1 or k < 2 or n0 is None
                 or any(h[5] is None or h[3] is None for h in window)
                 or any(not _same_rows(h[4], rows) for h in window)):
             return points, False
@@ -330,7 +355,7 @@ class TemporalWindow:
             return points, False
         at = slice(None) if rows is None else rows
         average = np.zeros(n0.shape)
-        for wj, h in zip(self._weights(centre, window), window, strict=True):
+        for wj, h in zip(self._weights(centre, window, k), window, strict=True):
             average += wj * (h[5] if h[0] == centre else rotate_between(h[5], h[3], n0))
         out = np.array(points, dtype=np.float64)
         out[at] += share * (average - own[5])

@@ -275,6 +275,10 @@ def test_a_clean_window_averages_the_corrections_only_where_they_pop():
     avg = np.tensordot(window_weights(np.arange(-k, k + 1), k), popped[2:7], axes=1)
     share = steady_share(popped[2:7], np.arange(-k, k + 1))
     np.testing.assert_allclose(out[4][0], out[4][2] + share * (avg - popped[4]), atol=1e-5)
-    # A shot shorter than 2 K + 1 samples is never averaged.
-    for pts, changed, fixed in run(popped, window=5).values():
-        assert not changed and np.array_equal(pts, fixed)
+    # A shot shorter than 2 K + 1 samples is tested over the widest window it holds (9 of
+    # them: K = 4), whatever K.
+    short, four = run(popped, window=5), run(popped, window=4)
+    assert any(changed for _, changed, _ in short.values())
+    for t in short:
+        np.testing.assert_allclose(short[t][0] - short[t][2], four[t][0] - four[t][2],
+                                   atol=1e-6)

@@ -11,7 +11,10 @@ between the input's vertex normals. Only the fill of a denoised region is averag
 (averaging it would add the neighbours' noise where noise is drawn anew every frame), and a
 clean region's fix is written as it is, except under noise too light to denoise but
 measurable, where the clean fix's whole correction is averaged (its choices follow the
-noise). Within ``K`` samples of a shot's end (its first or
+noise), and where a clean fix's corrections pop between frames (a choice of fill or of
+the dent's width that changes hands): :func:`steady_share` compares them with their
+smooth trend over the window and moves the frame's correction toward the window's average
+by as much. Within ``K`` samples of a shot's end (its first or
 last authored sample, or a change of topology) the window is cut short there, so it is
 shifted inward to the ``2 K + 1`` samples at that end and weighted half by a linear fit
 evaluated at the frame (:func:`end_weights`), which follows a moving dent where a cut
@@ -229,8 +232,9 @@ class TemporalWindow:
             frame holds only its painted rows.
         steady : (N, 3) float, or (R, 3) with ``rows``; None for none
             A clean frame's whole correction (with ``part`` None). Where every sample of a
-            full window (``2 K + 1``) has one, on the same rows, and none has a ``part``, the
-            kept frame's correction moves toward their average by :func:`steady_share`.
+            full window (``2 K + 1``, or on a shot of fewer samples the widest full window it
+            holds) has one, on the same rows, and none has a ``part``, the kept frame's
+            correction moves toward their average by :func:`steady_share`.
 
         Yields
         ------
@@ -248,7 +252,8 @@ class TemporalWindow:
             expected = self.times[self._next] if self._next < len(self.times) else "none"
             raise ValueError(f"frame {time} pushed out of order (expected {expected})")
         # The fix as given (the runner's is float32), the part and normals in float32 on their
-        # rows: 12 bytes a vertex a frame for a float32 fix, and 24 a painted row with a part.
+        # rows: 12 bytes a vertex a frame for a float32 fix, and 24 a painted row with a part
+        # or a steady correction (a frame has one or the other).
         self._held.append((self._next, None if points is None else np.asarray(points),
                            _f32(part), _f32(normals),
                            None if rows is None else np.asarray(rows, dtype=np.int64),

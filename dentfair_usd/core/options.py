@@ -88,8 +88,10 @@ class DentFairOptions:
         and its own, or near a shot's end of the samples at that end, half by a linear fit
         (``core.temporal``): the per-frame choices of seeds and zone shift on the residual
         noise, and a fill that follows them shimmers. A clean region's fix is each frame's
-        own. A farm chunk also computes the samples past its ends (on a clean mesh only their
-        noise test). 0: every frame on its own.
+        own, except where its corrections pop between frames (a choice of fill that changes
+        hands): then it moves toward the same average by how much more sharply they change
+        than their smooth trend (``temporal.steady_share``). A farm chunk also computes the
+        samples past its ends. 0: every frame on its own.
     """
 
     mode: str = "dent"

@@ -31,6 +31,20 @@ def _samples(path):
             for t in layer.ListTimeSamplesForPath(ap)}
 
 
+def _chunked(src, tmp_path, chunks, overrides):
+    """The samples of ``--frames`` chunks of ``src``, each ``(frames, workers)``, run one by
+    one and taken together; no sample may come from two chunks."""
+    got: dict[float, bytes] = {}
+    for frames, n in chunks:
+        out = tmp_path / f"chunk{frames[0]:g}.usdc"
+        run_fix(FixRequest(input=str(src), output=str(out), frames=frames, workers=n,
+                           overrides=overrides))
+        chunk = _samples(out)
+        assert not set(chunk) & set(got)
+        got.update(chunk)
+    return got
+
+
 @pytest.mark.parametrize("method", ["dentfair", "taubin"])
 def test_worker_count_does_not_change_the_output(tmp_path, method):
     src = write_mesh_stage(tmp_path / "shot.usda", frames=5, envelope="sampled")
@@ -376,14 +390,7 @@ def test_sub_frame_chunks_write_what_one_run_writes(noisy_stage, tmp_path):
                        overrides=window))
     full = _samples(tmp_path / "all.usdc")
     assert sorted(full) == [1001 + 0.25 * k for k in range(9)]
-    got: dict[float, bytes] = {}
-    for frames, n in (([1001.0, 1002.0], 2), ([1003.0], 1)):
-        out = tmp_path / f"chunk{frames[0]:g}.usdc"
-        run_fix(FixRequest(input=shot.identifier, output=str(out), frames=frames, workers=n,
-                           overrides=window))
-        chunk = _samples(out)
-        assert not set(chunk) & set(got)
-        got.update(chunk)
+    got = _chunked(shot.identifier, tmp_path, (([1001.0, 1002.0], 2), ([1003.0], 1)), window)
     assert got == full
 
 
@@ -411,13 +418,8 @@ def test_blended_frames_chunk_to_the_bytes_of_one_run(tmp_path):
         fairing._noise_state = real
     assert len(weights) >= 8 and all(0.0 < w < 1.0 for w, _ in weights)
     full = _samples(tmp_path / "all.usdc")
-    got: dict[float, bytes] = {}
-    for frames, n in (([1001.0, 1002.0, 1003.0], 2), ([1004.0, 1005.0, 1006.0, 1007.0, 1008.0], 1)):
-        out = tmp_path / f"chunk{frames[0]:g}.usdc"
-        run_fix(FixRequest(input=str(src), output=str(out), frames=frames, workers=n,
-                           overrides=window))
-        got.update(_samples(out))
-    assert got == full
+    chunks = (([1001.0, 1002.0, 1003.0], 2), ([1004.0, 1005.0, 1006.0, 1007.0, 1008.0], 1))
+    assert _chunked(src, tmp_path, chunks, window) == full
 
 
 def test_averaged_clean_corrections_chunk_to_the_bytes_of_one_run(tmp_path, monkeypatch):
@@ -434,14 +436,9 @@ def test_averaged_clean_corrections_chunk_to_the_bytes_of_one_run(tmp_path, monk
                        overrides={"temporal_window": 0}))
     full, alone = _samples(tmp_path / "all.usdc"), _samples(tmp_path / "alone.usdc")
     assert full.keys() == alone.keys() and any(full[t] != alone[t] for t in full)
-    got: dict[float, bytes] = {}
-    for frames, n in (([1001.0, 1002.0, 1003.0, 1004.0], 2), ([1005.0, 1006.0], 1),
-                      ([1007.0, 1008.0, 1009.0], 2)):
-        out = tmp_path / f"chunk{frames[0]:g}.usdc"
-        run_fix(FixRequest(input=str(src), output=str(out), frames=frames, workers=n,
-                           overrides=window))
-        got.update(_samples(out))
-    assert got == full
+    chunks = (([1001.0, 1002.0, 1003.0, 1004.0], 2), ([1005.0, 1006.0], 1),
+              ([1007.0, 1008.0, 1009.0], 2))
+    assert _chunked(src, tmp_path, chunks, window) == full
 
 
 def test_a_short_clean_shot_chunks_to_the_bytes_of_one_run(tmp_path, monkeypatch):
@@ -457,13 +454,8 @@ def test_a_short_clean_shot_chunks_to_the_bytes_of_one_run(tmp_path, monkeypatch
                        overrides={"temporal_window": 0}))
     full, alone = _samples(tmp_path / "all.usdc"), _samples(tmp_path / "alone.usdc")
     assert any(full[t] != alone[t] for t in full)
-    got: dict[float, bytes] = {}
-    for frames in ([1001.0, 1002.0], [1003.0, 1004.0, 1005.0], [1006.0, 1007.0]):
-        out = tmp_path / f"chunk{frames[0]:g}.usdc"
-        run_fix(FixRequest(input=str(src), output=str(out), frames=frames, workers=1,
-                           overrides=window))
-        got.update(_samples(out))
-    assert got == full
+    chunks = (([1001.0, 1002.0], 1), ([1003.0, 1004.0, 1005.0], 1), ([1006.0, 1007.0], 1))
+    assert _chunked(src, tmp_path, chunks, window) == full
 
 
 def test_temporal_window_averages_the_noisy_fill_and_reports_the_written_correction(

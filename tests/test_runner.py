@@ -422,39 +422,28 @@ def test_blended_frames_chunk_to_the_bytes_of_one_run(tmp_path):
     assert _chunked(src, tmp_path, chunks, window) == full
 
 
-def test_averaged_clean_corrections_chunk_to_the_bytes_of_one_run(tmp_path, monkeypatch):
+@pytest.mark.parametrize("name, n_frames, k, chunks", [
+    # A full window of 5 samples; chunks on 2 and 1 workers.
+    ("neck_quad", 9, 2, (([1001.0, 1002.0, 1003.0, 1004.0], 2), ([1005.0, 1006.0], 1),
+                         ([1007.0, 1008.0, 1009.0], 2))),
+    # A shot of 7 samples under K = 5: the pop test spans all 7 (K = 3).
+    ("neck_tri", 7, 5, (([1001.0, 1002.0], 1), ([1003.0, 1004.0, 1005.0], 1),
+                        ([1006.0, 1007.0], 1))),
+])
+def test_averaged_clean_corrections_chunk_to_the_bytes_of_one_run(tmp_path, monkeypatch, name,
+                                                                  n_frames, k, chunks):
     """A clean shot whose corrections the window averages (the pop test forced on): chunks,
-    with their context, on 2 and 1 workers write one run's bytes, which differ from the
-    frames fixed alone."""
+    with their context, write one run's bytes, which differ from the frames fixed alone."""
     from dentfair_usd.core import cases, temporal
 
-    src = write_mesh_stage(tmp_path / "neck.usdc", case=cases.make_case("neck_quad"), frames=9)
+    src = write_mesh_stage(tmp_path / "neck.usdc", case=cases.make_case(name), frames=n_frames)
     monkeypatch.setattr(temporal, "POP_RAMP", (-1.0, 0.0))  # any pop averages fully
-    window = {"temporal_window": 2}
+    window = {"temporal_window": k}
     run_fix(FixRequest(input=str(src), output=str(tmp_path / "all.usdc"), overrides=window))
     run_fix(FixRequest(input=str(src), output=str(tmp_path / "alone.usdc"),
                        overrides={"temporal_window": 0}))
     full, alone = _samples(tmp_path / "all.usdc"), _samples(tmp_path / "alone.usdc")
     assert full.keys() == alone.keys() and any(full[t] != alone[t] for t in full)
-    chunks = (([1001.0, 1002.0, 1003.0, 1004.0], 2), ([1005.0, 1006.0], 1),
-              ([1007.0, 1008.0, 1009.0], 2))
-    assert _chunked(src, tmp_path, chunks, window) == full
-
-
-def test_a_short_clean_shot_chunks_to_the_bytes_of_one_run(tmp_path, monkeypatch):
-    """A shot of 7 samples under K = 5: the pop test spans all 7 (K = 3), in one run and in
-    chunks alike."""
-    from dentfair_usd.core import cases, temporal
-
-    src = write_mesh_stage(tmp_path / "neck.usdc", case=cases.make_case("neck_tri"), frames=7)
-    monkeypatch.setattr(temporal, "POP_RAMP", (-1.0, 0.0))  # any pop averages fully
-    window = {"temporal_window": 5}
-    run_fix(FixRequest(input=str(src), output=str(tmp_path / "all.usdc"), overrides=window))
-    run_fix(FixRequest(input=str(src), output=str(tmp_path / "alone.usdc"),
-                       overrides={"temporal_window": 0}))
-    full, alone = _samples(tmp_path / "all.usdc"), _samples(tmp_path / "alone.usdc")
-    assert any(full[t] != alone[t] for t in full)
-    chunks = (([1001.0, 1002.0], 1), ([1003.0, 1004.0, 1005.0], 1), ([1006.0, 1007.0], 1))
     assert _chunked(src, tmp_path, chunks, window) == full
 
 

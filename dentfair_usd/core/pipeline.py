@@ -151,10 +151,11 @@ class DentFairer:
         # Envelope-0 rows are copied back so they are bit-for-bit the input (float64 of it).
         frozen = e <= 0
         fixed[frozen] = out[frozen]
-        delta = np.linalg.norm(fixed - out, axis=1)
+        change = fixed - out
+        delta = np.linalg.norm(change, axis=1)
         steady = None
         if clean and opt.temporal_window > 0 and opt.iterations == 0:
-            steady = fixed - out
+            steady = change
         elif fill is None:
             fill_normals = None
         return FrameResult(fixed, n_seeds, float(delta.max()) if delta.size else 0.0, fill,

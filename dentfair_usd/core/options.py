@@ -89,9 +89,10 @@ class DentFairOptions:
         (``core.temporal``): the per-frame choices of seeds and zone shift on the residual
         noise, and a fill that follows them shimmers. A clean region's fix is each frame's
         own, except where its corrections pop between frames (a choice of fill that changes
-        hands): then it moves toward the same average by how much more sharply they change
-        than their smooth trend (``temporal.steady_share``). A farm chunk also computes the
-        samples past its ends. 0: every frame on its own.
+        hands): then it moves toward their trend in time, or for a sharp pop the same
+        average, by how much more sharply they change than that trend
+        (``temporal.steady_share``). A farm chunk also computes the samples past its ends.
+        0: every frame on its own.
     """
 
     mode: str = "dent"

@@ -13,9 +13,11 @@ clean region's fix is written as it is, except under noise too light to denoise 
 measurable, where the clean fix's whole correction is averaged (its choices follow the
 noise), and where a clean fix's corrections pop between frames (a choice of fill or of
 the dent's width that changes hands): :func:`steady_share` compares them with their
-smooth trend over the window and moves the frame's correction toward the window's average
-by as much. Within ``K`` samples of a shot's end (its first or
-last authored sample, or a change of topology) the window is cut short there, so it is
+smooth trend over the window and moves the frame's correction by as much toward the
+window's average (:func:`steadied_weights`: its least-squares quadratic in time, which keeps
+a moving dent, or for a sharp pop the triangle average, which smooths the step more).
+Within ``K`` samples of a shot's end (its first or last authored sample, or a change of
+topology) the window is cut short there, so it is
 shifted inward to the ``2 K + 1`` samples at that end and weighted half by a linear fit
 evaluated at the frame (:func:`end_weights`), which follows a moving dent where a cut
 triangle lags it. A frame depends only on its window's ``2 K + 1`` samples, so a farm chunk
@@ -34,8 +36,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["rotate_between", "window_weights", "end_weights", "steady_share", "TemporalWindow",
-           "filter_sequence", "filter_results"]
+__all__ = ["rotate_between", "window_weights", "end_weights", "trend_weights", "pop_ratio",
+           "steady_share", "steadied_weights", "TemporalWindow", "filter_sequence",
+           "filter_results"]
 
 # At a shot's ends the window is shifted inward to its full 2 K + 1 samples and its weights
 # are this share of a weighted linear fit evaluated at the frame, the rest the cut triangle.
@@ -50,14 +53,21 @@ END_FIT = 0.5
 # difference in time of the window's corrections is at most POP_RAMP[0] times their smooth
 # trend's (a least-squares quadratic in time over the window), by 1 from POP_RAMP[1] times.
 # A dent moving smoothly but fast reads up to 2.19 (the sample stages, 24 frames); a decision
-# switching between two frames reads more. Measured on the hold-out shots of 30 frames
-# (bench_holdout.py, clean), jitter: wavy_quad 15.35 -> 1.07, sphere_quad 9.10 -> 1.69,
-# sphere_tri 15.01 -> 1.65, irregular 1.98 -> 1.27, neck_tri 1.33 -> 1.27, neck_quad 1.38 ->
-# 1.36; the quality shots and the sample stages are unchanged. A ramp from 2 to 4 took the
-# necks to 1.22 and 1.16 but the wrinkle stage from 0.016 to 0.020; from 1.5 to 3, the necks
-# to 0.94 and irregular to 1.00, but the stages' smooth motion too: neck.usda 0.072 ->
-# 0.120, wrinkle.usda 0.016 -> 0.071.
-POP_RAMP = (2.25, 4.5)
+# switching between two frames reads more. The average it moves toward is the window's
+# quadratic trend at the frame (trend_weights) up to TRIANGLE_RAMP[0] times, the triangle
+# average from TRIANGLE_RAMP[1] times, blended between (steadied_weights): the triangle
+# smooths a step the more (its second differences 0.10 of the step's against the trend's
+# 0.21) but blurs a moving dent, and where the average switched on at a window's edge that
+# blur popped in turn. Measured on the clean shots of 10, 16, 20 and 30 frames (the hold-out
+# shots of bench_holdout.py and the quality cases), jitter > 1 on 3 shots instead of 8:
+# neck_quad_30 1.36 -> 0.67, neck_tri_30 1.27 -> 0.63, irregular_30 1.27 -> 0.84,
+# wavy_quad_10 1.28 -> 0.94 (residual 0.102 -> 0.076), sphere_tri_10 1.10 -> 0.53, but
+# sphere_tri_30 1.65 -> 1.75 and wavy_quad_30 1.07 -> 1.28; the sample stages within 0.001.
+# Before the trend, with the triangle alone: a ramp from 1.5 to 3 took the stages' smooth
+# motion for pops (neck.usda 0.072 -> 0.120); the trend alone at every share (no triangle)
+# sphere_tri_30 2.65 and wavy_quad_30 2.18.
+POP_RAMP = (2.0, 4.0)
+TRIANGLE_RAMP = (4.5, 9.0)
 
 
 def rotate_between(vectors: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -105,10 +115,44 @@ def window_weights(offsets: np.ndarray, half_width: int) -> np.ndarray:
     return w / w.sum()
 
 
+def pop_ratio(parts: np.ndarray, offsets: np.ndarray) -> float:
+    """How much more sharply a window's corrections change between frames than their smooth
+    trend does.
+
+    Parameters
+    ----------
+    parts : (W, R, 3) float, W >= 5
+        The window's corrections on the same rows, in time order.
+    offsets : (W,) int
+        Their sample offsets from the centre.
+
+    Returns
+    -------
+    float >= 0, or inf
+        The largest second difference in time (norm over the rows) over twice the norm of the
+        least-squares quadratic's second-order coefficient; 0 where no second difference
+        is, inf where the quadratic is a line.
+    """
+    c = np.asarray(parts, dtype=np.float64)
+    x = np.asarray(offsets, dtype=np.float64)
+    basis = np.stack([np.ones_like(x), x, x * x], axis=1)
+    curve = np.einsum("w,wrc->rc", np.linalg.pinv(basis)[2], c)
+    trend = 2.0 * float(np.sqrt(np.sum(curve**2)))
+    d2 = c[2:] - 2.0 * c[1:-1] + c[:-2]
+    pops = float(np.sqrt(np.max(np.sum(d2**2, axis=(1, 2)))))
+    if pops == 0.0:
+        return 0.0
+    return pops / trend if trend > 0.0 else np.inf
+
+
+def _ramp(x: float, ramp: tuple[float, float]) -> float:
+    lo, hi = ramp
+    return float(np.clip((x - lo) / (hi - lo), 0.0, 1.0))
+
+
 def steady_share(parts: np.ndarray, offsets: np.ndarray) -> float:
     """How much of a clean frame's correction the window replaces by its average: a ramp over
-    ``POP_RAMP`` of how much more sharply the corrections change between frames than their
-    smooth trend does.
+    ``POP_RAMP`` of :func:`pop_ratio`.
 
     A correction that follows a moving dent changes smoothly in time, and averaging it over
     frames would blur the dent; one whose decisions (which fill, how wide a zone) change
@@ -124,21 +168,56 @@ def steady_share(parts: np.ndarray, offsets: np.ndarray) -> float:
     Returns
     -------
     float in [0, 1]
-        0 where the largest second difference (norm over the rows) is at most ``POP_RAMP[0]``
-        times twice the norm of the least-squares quadratic's second-order coefficient.
+        0 up to a ratio of ``POP_RAMP[0]``, 1 from ``POP_RAMP[1]``.
     """
-    c = np.asarray(parts, dtype=np.float64)
+    return _ramp(pop_ratio(parts, offsets), POP_RAMP)
+
+
+def trend_weights(offsets: np.ndarray, at: int, half_width: int) -> np.ndarray:
+    """Weights of the least-squares quadratic in time through the samples, with triangular
+    weights ``half_width + 1 - |j|``, evaluated at offset ``at``.
+
+    They sum to 1 and reproduce any quadratic in time exactly: a correction that follows a
+    dent moving smoothly is kept where the triangle average would blur it.
+
+    Parameters
+    ----------
+    offsets : (W,) int, W >= 3
+        The samples relative to the window's centre, ``|j| <= half_width``.
+    at : int
+        The frame's offset.
+    half_width : int >= 1
+
+    Returns
+    -------
+    (W,) float64 (some may be negative)
+    """
     x = np.asarray(offsets, dtype=np.float64)
+    if half_width < 1 or (np.abs(x) > half_width).any():
+        raise ValueError(f"offsets must lie within +-{half_width}, got {offsets}")
     basis = np.stack([np.ones_like(x), x, x * x], axis=1)
-    curve = np.einsum("w,wrc->rc", np.linalg.pinv(basis)[2], c)
-    trend = 2.0 * float(np.sqrt(np.sum(curve**2)))
-    d2 = c[2:] - 2.0 * c[1:-1] + c[:-2]
-    pops = float(np.sqrt(np.max(np.sum(d2**2, axis=(1, 2)))))
-    if pops == 0.0:
-        return 0.0
-    lo, hi = POP_RAMP
-    ratio = pops / trend if trend > 0.0 else np.inf
-    return float(np.clip((ratio - lo) / (hi - lo), 0.0, 1.0))
+    k = half_width + 1 - np.abs(x)
+    gram = basis.T @ (k[:, None] * basis)
+    return np.array([1.0, at, at * at]) @ np.linalg.solve(gram, basis.T * k)
+
+
+def steadied_weights(triangle: np.ndarray, trend: np.ndarray, ratio: float) -> np.ndarray:
+    """The weights of the average a popping clean correction moves toward: the window's
+    ``trend`` (:func:`trend_weights`) up to a :func:`pop_ratio` of ``TRIANGLE_RAMP[0]``, its
+    ``triangle`` (:func:`window_weights` or :func:`end_weights`) from ``TRIANGLE_RAMP[1]``,
+    blended linearly between.
+
+    Parameters
+    ----------
+    triangle, trend : (W,) float
+    ratio : float
+
+    Returns
+    -------
+    (W,) float64
+    """
+    b = _ramp(ratio, TRIANGLE_RAMP)
+    return b * np.asarray(triangle, dtype=np.float64) + (1.0 - b) * np.asarray(trend)
 
 
 def end_weights(offsets: np.ndarray, at: int, half_width: int, fit: float = END_FIT
@@ -234,7 +313,8 @@ class TemporalWindow:
             A clean frame's whole correction (with ``part`` None). Where every sample of a
             full window (``2 K + 1``, or on a shot of fewer samples the widest full window it
             holds) has one, on the same rows, and none has a ``part``, the kept frame's
-            correction moves toward their average by :func:`steady_share`.
+            correction moves toward their average (:func:`steadied_weights`) by
+            :func:`steady_share`.
 
         Yields
         ------
@@ -346,21 +426,25 @@ class TemporalWindow:
 
     def _steadied(self, centre: int, window: list, k: int) -> tuple[np.ndarray, bool]:
         """A window of half-width ``k`` without fills: the kept frame's own fix, or its
-        correction moved toward the window's average where the corrections pop
-        (:func:`steady_share`)."""
+        correction moved toward the window's average (:func:`steadied_weights`) where the
+        corrections pop (:func:`steady_share`)."""
         own = next(h for h in window if h[0] == centre)
         points, n0, rows = own[1], own[3], own[4]
         if (len(window) != 2 * k + 1 or k < 2 or n0 is None
                 or any(h[5] is None or h[3] is None for h in window)
                 or any(not _same_rows(h[4], rows) for h in window)):
             return points, False
-        share = steady_share(np.stack([h[5] for h in window]),
-                             np.array([h[0] - centre for h in window]))
+        offsets = np.array([h[0] - centre for h in window])
+        ratio = pop_ratio(np.stack([h[5] for h in window]), offsets)
+        share = _ramp(ratio, POP_RAMP)
         if share == 0.0:
             return points, False
         at = slice(None) if rows is None else rows
+        _, _, mid = self._span(centre, k)
+        w = steadied_weights(self._weights(centre, window, k),
+                             trend_weights(offsets + centre - mid, centre - mid, k), ratio)
         average = np.zeros(n0.shape)
-        for wj, h in zip(self._weights(centre, window, k), window, strict=True):
+        for wj, h in zip(w, window, strict=True):
             average += wj * (h[5] if h[0] == centre else rotate_between(h[5], h[3], n0))
         out = np.array(points, dtype=np.float64)
         out[at] += share * (average - own[5])

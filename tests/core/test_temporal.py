@@ -1,13 +1,17 @@
 import numpy as np
 import pytest
 
+from dentfair_usd.core import temporal
 from dentfair_usd.core.temporal import (
     TemporalWindow,
     end_weights,
     filter_results,
     filter_sequence,
+    pop_ratio,
     rotate_between,
+    steadied_weights,
     steady_share,
+    trend_weights,
     window_weights,
 )
 
@@ -249,6 +253,43 @@ def test_steady_share_is_zero_along_a_smooth_trend_and_one_at_a_step():
     assert steady_share(still, j) == 1.0
 
 
+def test_pop_ratio_compares_the_sharpest_change_with_the_quadratic_trend():
+    j = np.arange(-5, 6)
+    shape = np.ones((1, 1, 3))
+    quadratic = (0.3 * j**2)[:, None, None] * shape  # second difference 0.6 = its trend's
+    assert pop_ratio(quadratic, j) == pytest.approx(1.0)
+    kink = quadratic.copy()
+    kink[5] -= 1.0  # one frame off: a second difference of 2.6 (the fitted trend moves a little)
+    assert 3.5 < pop_ratio(kink, j) < 5.0
+    assert pop_ratio(np.zeros((11, 1, 3)), j) == 0.0
+    assert pop_ratio(np.ones((11, 1, 3)), j) == 0.0  # constant: nothing changes
+    assert pop_ratio(np.ones((11, 1, 3)) + (j == 0)[:, None, None], j) > 40.0
+
+
+@pytest.mark.parametrize("at", [0, 2, -4])
+def test_trend_weights_reproduce_a_quadratic_in_time_at_the_frame(at):
+    j = np.arange(-4, 5)
+    w = trend_weights(j, at, 4)
+    assert w.sum() == pytest.approx(1.0)
+    q = 1.0 - 0.5 * j + 0.25 * j**2
+    assert w @ q == pytest.approx(1.0 - 0.5 * at + 0.25 * at**2)
+    if at != 0:  # off the centre a cubic is not reproduced: a fit, not an interpolation
+        assert w @ j**3 != pytest.approx(at**3)
+    with pytest.raises(ValueError, match="within"):
+        trend_weights(j, 0, 3)
+
+
+def test_steadied_weights_move_from_the_trend_to_the_triangle_over_their_ramp():
+    j = np.arange(-5, 6)
+    tri, trend = window_weights(j, 5), trend_weights(j, 0, 5)
+    lo, hi = temporal.TRIANGLE_RAMP
+    assert np.array_equal(steadied_weights(tri, trend, lo), trend)
+    assert np.array_equal(steadied_weights(tri, trend, hi), tri)
+    np.testing.assert_allclose(steadied_weights(tri, trend, 0.5 * (lo + hi)),
+                               0.5 * (tri + trend))
+    assert np.array_equal(steadied_weights(tri, trend, np.inf), tri)
+
+
 def test_a_clean_window_averages_the_corrections_only_where_they_pop():
     rng = np.random.default_rng(5)
     n, k, frames = 30, 2, 9
@@ -271,9 +312,13 @@ def test_a_clean_window_averages_the_corrections_only_where_they_pop():
     popped = smooth + np.where(t >= 4, 0.2, 0.0)[:, None, None] * shape[::-1]
     out = run(popped)
     assert out[4][1] and not np.allclose(out[4][0], out[4][2])
-    # The frame moves toward the triangle-weighted average of its window's corrections.
-    avg = np.tensordot(window_weights(np.arange(-k, k + 1), k), popped[2:7], axes=1)
-    share = steady_share(popped[2:7], np.arange(-k, k + 1))
+    # The frame moves toward its window's average: the triangle's, the trend's, or a blend,
+    # by how sharply the corrections pop.
+    j = np.arange(-k, k + 1)
+    w = steadied_weights(window_weights(j, k), trend_weights(j, 0, k), pop_ratio(popped[2:7], j))
+    avg = np.tensordot(w, popped[2:7], axes=1)
+    share = steady_share(popped[2:7], j)
+    assert 0.0 < share
     np.testing.assert_allclose(out[4][0], out[4][2] + share * (avg - popped[4]), atol=1e-5)
     # A shot shorter than 2 K + 1 samples is tested over the widest window it holds (9 of
     # them: K = 4), whatever K.

@@ -611,6 +611,20 @@ def test_auto_fill_builds_the_curvature_fill_only_when_the_isotropic_fill_wins(n
     assert calls == [1, 1]
 
 
+def test_soft_choice_blends_two_fills_continuously_in_their_scores():
+    from dentfair_usd.core.fairing import soft_choice
+
+    a, b = np.zeros((4, 3)), np.ones((4, 3))
+    assert np.array_equal(soft_choice(a, b, 1.0, 1.0, 0.05), np.full((4, 3), 0.5))
+    assert np.array_equal(soft_choice(a, b, 1.0, 1.05, 0.05), a)  # the band's edge: the best
+    assert np.array_equal(soft_choice(a, b, 1.0, np.inf, 0.05), a)
+    assert np.array_equal(soft_choice(a, b, 1.0, 1.0, 0.0), a)  # no band: a hard choice
+    # Continuous as the scores cross: just either side of equal, nearly the same blend.
+    near = soft_choice(a, b, 1.0, 1.0 + 1e-9, 0.05)
+    np.testing.assert_allclose(near, soft_choice(b, a, 1.0, 1.0 + 1e-9, 0.05), atol=1e-7)
+    np.testing.assert_allclose(soft_choice(a, b, 1.0, 1.025, 0.05), np.full((4, 3), 0.25))
+
+
 @pytest.mark.parametrize("triangles", [False, True])
 def test_curvature_fill_keeps_a_sphere_with_either_curvature(triangles):
     """The fill of an undisturbed cap must give the sphere back. With quads split both ways the

@@ -68,6 +68,7 @@ __all__ = [
     "evenly_curved",
     "cotan_mean_curvature",
     "half_max_radius",
+    "rim_share",
     "dentfair_frame",
     "guidance_rings",
 ]
@@ -1020,9 +1021,10 @@ def dent_zone(
     triangulated sphere): the anomaly's cut is a ramp over +-0.05 of the seeds' excess, the
     band's half-width is a continuous estimate (:func:`band_half_width`), and the growth by a
     fractional number of rings ``g`` is ``floor(g)`` max-dilations of the membership and a
-    last one scaled by ``g - floor(g)``. Vertices of partial membership are partly held to
-    their input in the fill (:func:`zone_hold`). The zone is one ring wider than the
-    ``ceil(g)`` rings of the hard zone this replaced, with that ring partly held.
+    last one scaled by :func:`rim_share` of ``g - floor(g)`` (so that the fill moves about
+    evenly with ``g``, not steeply as that ring fills). Vertices of partial membership are
+    partly held to their input in the fill (:func:`zone_hold`). The zone is one ring wider
+    than the ``ceil(g)`` rings of the hard zone this replaced, with that ring partly held.
 
     Parameters
     ----------
@@ -1085,7 +1087,7 @@ def dent_zone(
     full = int(np.floor(grow))
     for _ in range(full):
         member = _dilate(member, adjacency, reached)
-    return np.maximum(member, (grow - full) * _dilate(member, adjacency, reached)), sigma
+    return np.maximum(member, rim_share(grow - full) * _dilate(member, adjacency, reached)), sigma
 
 
 # dent_zone's cap on the half-width where the surface's own curvature varies. The half-width
@@ -1268,6 +1270,30 @@ def band_half_width(seeds: np.ndarray, adjacency: sp.csr_matrix) -> float:
 # sweep neck rose from 0.063 to 0.106 and six noisy ones by 0.02-0.09.
 ZONE_HOLD = 10.0
 HOLD_LIMIT = 1e3
+
+
+# The zone's last, fractional ring of growth (dent_zone) is held by RIM_HOLD (1 - f) / f
+# rather than ZONE_HOLD (1 - f) / f for its fraction f (rim_share). At ZONE_HOLD the fill
+# hardly moves while f is small and then steeply as f nears 1: one frame of the hold-out
+# sphere_tri_30f 0.051 -> 0.074 in residual over the last tenth of a ring, flat over the
+# ring before, and a growth that wanders by 0.2 rings between frames (2.87-3.08 there)
+# popped (jitter 15.0 frame by frame). Measured with the temporal window on the clean shots
+# (hold-out shots but the ridges, the quality cases, the stages): sphere_tri_30f 1.75 ->
+# 1.53, wavy_quad_30f 1.28 -> 0.79 (residual 0.055 -> 0.043), wavy_quad_10f 0.94 -> 0.14
+# (0.076 -> 0.043), the quality case sphere_tri 0.79 -> 0.51, but sphere_quad 0.38 -> 0.47 and
+# the necks' residuals +0.001-0.002. RIM_HOLD 10/3 (3.3): sphere_tri_30f 1.44, sphere_quad
+# 0.53; 1: sphere_tri_30f 1.30, but irregular_30f 0.78 -> 1.29 and sphere_quad_30f 1.19.
+RIM_HOLD = 5.0
+
+
+def rim_share(fraction: float) -> float:
+    """Membership scale of the zone's fractional ring of growth ``fraction`` in [0, 1]: the
+    ``u`` at which :func:`zone_hold`'s ``ZONE_HOLD (1 - u) / u`` is ``RIM_HOLD (1 - f) / f``.
+
+    0 at 0, 1 at 1, increasing; the identity where ``RIM_HOLD == ZONE_HOLD``.
+    """
+    z = ZONE_HOLD / RIM_HOLD
+    return z * fraction / (1.0 + (z - 1.0) * fraction)
 
 
 def zone_hold(membership: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -355,6 +355,18 @@ def test_zone_hold_frees_full_members_and_fixes_outsiders():
     assert hold[2] > hold[3] > 0.0
 
 
+def test_rim_share_holds_the_fractional_ring_by_rim_hold():
+    from dentfair_usd.core.fairing import RIM_HOLD, ZONE_HOLD, rim_share
+
+    assert rim_share(0.0) == 0.0 and rim_share(1.0) == 1.0
+    f = np.linspace(0.05, 0.95, 19)
+    u = np.array([rim_share(x) for x in f])
+    assert np.all(np.diff(u) > 0)
+    _, hold = zone_hold(u)
+    np.testing.assert_allclose(hold, RIM_HOLD * (1.0 - f) / f)
+    assert RIM_HOLD < ZONE_HOLD  # the ring is held less than its fraction alone would be
+
+
 def test_solve_fairing_hold_moves_between_free_and_fixed():
     x_free, d, free = _trench(2)
     p, topo = _sheet()

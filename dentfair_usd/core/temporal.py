@@ -17,12 +17,12 @@ smooth trend over the window and moves the frame's correction by as much toward 
 window's average (:func:`steadied_weights`: its least-squares quadratic in time, which keeps
 a moving dent, or for a sharp pop the triangle average, which smooths the step more).
 Within ``K`` samples of a shot's end (its first or last authored sample, or a change of
-topology) the window is cut short there, so it is
-shifted inward to the ``2 K + 1`` samples at that end and weighted half by a linear fit
-evaluated at the frame (:func:`end_weights`), which follows a moving dent where a cut
-triangle lags it. A frame depends only on its window's ``2 K + 1`` samples, so a farm chunk
-also computes the ``K`` samples past each end (up to ``2 K`` toward the middle near a shot's
-end) and writes the same points as one run over the whole shot.
+topology) the window is cut short there, so it is shifted inward to the ``2 K + 1`` samples
+at that end and weighted half by a linear fit evaluated at the frame (:func:`end_weights`),
+which follows a moving dent where a cut triangle lags it. A frame depends only on its
+window's ``2 K + 1`` samples, so a farm chunk also computes the ``K`` samples past each end
+(up to ``2 K`` toward the middle near a shot's end) and writes the same points as one run
+over the whole shot.
 
 Everything here is plain arrays: ``(N, 3)`` float points and normals of one mesh, one frame at
 a time.
@@ -130,8 +130,8 @@ def pop_ratio(parts: np.ndarray, offsets: np.ndarray) -> float:
     -------
     float >= 0, or inf
         The largest second difference in time (norm over the rows) over twice the norm of the
-        least-squares quadratic's second-order coefficient; 0 where no second difference
-        is, inf where the quadratic is a line.
+        least-squares quadratic's second-order coefficient; 0 where every second difference
+        is 0, inf where the fitted quadratic is a line.
     """
     c = np.asarray(parts, dtype=np.float64)
     x = np.asarray(offsets, dtype=np.float64)

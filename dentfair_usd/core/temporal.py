@@ -158,12 +158,7 @@ def steady_share(parts: np.ndarray, offsets: np.ndarray) -> float:
     frames would blur the dent; one whose decisions (which fill, how wide a zone) change
     between two frames pops, and the average smooths the step over the window.
 
-    Parameters
-    ----------
-    parts : (W, R, 3) float, W >= 5
-        The window's corrections on the same rows, in time order.
-    offsets : (W,) int
-        Their sample offsets from the centre.
+    Parameters are :func:`pop_ratio`'s.
 
     Returns
     -------

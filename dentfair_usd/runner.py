@@ -16,12 +16,15 @@ from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from . import __version__
 from .frames import format_frames
+
+if TYPE_CHECKING:  # the core is imported where it is used, not at import time
+    from .core.pipeline import FrameResult
 
 __all__ = [
     "FixRequest",
@@ -226,7 +229,7 @@ def process_frame(input_path: str, t: float | None, plans: Sequence[Any],
     return out
 
 
-def _window_parts(res, rows: np.ndarray) -> dict[str, np.ndarray | None]:  # noqa: ANN001
+def _window_parts(res: FrameResult, rows: np.ndarray) -> dict[str, np.ndarray | None]:
     """A ``FrameResult``'s parts for the temporal window, on the painted ``rows``."""
     return dict(fill=_rows_f32(res.fill, rows), normals=_rows_f32(res.fill_normals, rows),
                 steady=_rows_f32(res.steady, rows))

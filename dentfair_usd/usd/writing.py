@@ -167,6 +167,19 @@ class OverrideWriter:
         self._pending = 0
         self._created = _make_parent(self.path)
         self._tmp = _tmp_beside(self.path, ".usdc")
+        self.layer = None
+        try:
+            self._start(path, input_root, mesh_paths)
+        except BaseException:
+            # Before __init__ returns no context manager holds the writer: an error here, or
+            # a farm's SIGTERM between the layer's creation and the first frame, would leave
+            # the temporary file and the folders made for it (seen once in the SIGTERM test).
+            self.abort()
+            raise
+
+    def _start(self, path: str, input_root: Sdf.Layer, mesh_paths: Iterable[str]) -> None:
+        """Create the temporary layer with the input's time metadata and a points spec per
+        mesh."""
         try:
             self.layer = Sdf.Layer.CreateNew(self._tmp)
         except Tf.ErrorException as exc:

@@ -91,6 +91,24 @@ def test_failure_leaves_nothing(stage_path, tmp_path):
     assert os.listdir(tmp_path) == ["shot.usda"]
 
 
+@pytest.mark.parametrize("error", [KeyboardInterrupt, DentFairInputError])
+def test_an_interrupted_start_leaves_nothing(stage_path, tmp_path, monkeypatch, error):
+    """An interruption (a farm's SIGTERM arrives as a BaseException) or an error while the
+    writer sets up its layer, before any context manager holds it: no temporary file and no
+    folder it made are left."""
+    import dentfair_usd.usd.writing as writing
+
+    def fail(src, dst):
+        assert any(name.endswith(".tmp.usdc") for name in os.listdir(tmp_path / "new" / "sub"))
+        raise error("stop")
+
+    monkeypatch.setattr(writing, "copy_layer_time_metadata", fail)
+    stage = open_stage(stage_path)
+    with pytest.raises(error):
+        OverrideWriter(str(tmp_path / "new" / "sub" / "fix.usdc"), stage.GetRootLayer(), [PRIM])
+    assert os.listdir(tmp_path) == ["shot.usda"]
+
+
 def test_check_output_path(stage_path, tmp_path):
     with pytest.raises(DentFairInputError, match="is the input"):
         check_output_path(str(stage_path), inputs=[str(stage_path)])

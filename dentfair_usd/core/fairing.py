@@ -1567,7 +1567,8 @@ def dentfair_frame(
     Returns
     -------
     fixed : (N, 3) float64
-        A new array; rows outside the region are copies of ``points``.
+        A new array; rows outside the painted region (envelope 0) are copies of ``points``,
+        bit for bit.
     n_seeds : int
     fill : (N, 3) float64 or None
         On a denoised region with a dent, the part of ``fixed - points`` that fills it (the
@@ -1612,8 +1613,9 @@ def dentfair_frame(
     noisy = _fix_frame(points, envelope, options, regions, left_handed, True, normals)
     if noisy[2] is not None:
         fill += w * noisy[2]
-    return ((1.0 - w) * clean[0] + w * noisy[0], (noisy if w >= 0.5 else clean)[1], fill,
-            fill_normals, False)
+    fixed = clean[0]  # blended on the painted rows only: elsewhere both are the input, and
+    fixed[rows] = (1.0 - w) * fixed[rows] + w * noisy[0][rows]  # (1 - w) x + w x may not be x
+    return fixed, (noisy if w >= 0.5 else clean)[1], fill, fill_normals, False
 
 
 def _fix_frame(

@@ -503,6 +503,27 @@ def test_light_noise_is_noisy_by_both_estimators_and_a_mesh_pattern_is_not():
     assert LIGHT_NOISE < umbrella < NOISE_THRESHOLD and fit > FIT_NOISE and noisy
 
 
+def test_a_blended_frame_leaves_unpainted_rows_bit_for_bit(neck, monkeypatch):
+    """A frame under light noise near a threshold is fixed both ways and blended; rows
+    outside the painted region are the input's in every part of the result."""
+    import dentfair_usd.core.fairing as fairing
+    from dentfair_usd.core.options import DentFairOptions
+    from dentfair_usd.core.pipeline import DentFairer
+
+    monkeypatch.setattr(fairing, "noise_state", lambda *a, **k: (0.3, True))
+    fairer = DentFairer(neck.counts, neck.indices, len(neck.dented),
+                        DentFairOptions(temporal_window=5))
+    points = neck.dented + 1e-3 * np.random.default_rng(7).normal(size=neck.dented.shape)
+    res = fairer.fix(points, neck.envelope)
+    fixed, n_seeds, fill, _, clean = fairing.dentfair_frame(
+        points, neck.envelope, fairer.topology, fairer.options, fairer._regions)
+    assert n_seeds > 0 and fill is not None and not clean
+    outside = neck.envelope <= 0
+    assert np.array_equal(fixed[outside], points[outside])
+    assert np.array_equal(res.points[outside], points[outside])
+    assert not np.allclose(fixed[~outside], points[~outside])
+
+
 @pytest.mark.parametrize("umbrella, fit, weight, light", [
     (0.2, None, 1.0, True),  # heavy noise: the first estimator alone
     (0.005, None, 0.0, False),  # clean by the first: the second is not asked

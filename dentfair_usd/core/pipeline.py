@@ -132,7 +132,8 @@ class DentFairer:
         strength = float(opt.strength)
         e = validate_envelope(envelope, n)
         out = p_in.astype(np.float64)  # always a new float64 array
-        if not np.any(e > 0) or strength == 0.0:
+        painted = np.flatnonzero(e > 0)
+        if painted.size == 0 or strength == 0.0:
             return FrameResult(out, 0, 0.0)
         if opt.method != "dentfair":
             e = e * strength  # the baselines: strength scales every step (eq. 2)
@@ -145,14 +146,18 @@ class DentFairer:
             fixed, n_seeds, fill, fill_normals, clean = dentfair_frame(
                 out, e, self.topology, opt, self._regions, left_handed=self.left_handed
             )
-            if strength != 1.0:  # the fraction of the converged correction applied
-                fixed = out + strength * (fixed - out)
+            if strength != 1.0:  # the fraction of the converged correction, on the painted rows
+                # (elsewhere x + s (x - x) is not x where x is -0.0)
+                fixed[painted] = out[painted] + strength * (fixed[painted] - out[painted])
                 fill = None if fill is None else strength * fill
-        # Envelope-0 rows are copied back so they are bit-for-bit the input (float64 of it).
-        frozen = e <= 0
-        fixed[frozen] = out[frozen]
+        if opt.method != "dentfair":
+            # Envelope-0 rows are copied back so they are bit-for-bit the input (float64 of
+            # it); dentfair_frame writes only the painted rows (a whole-mesh copy-back was
+            # 4 ms of the speed benchmark's frame).
+            frozen = e <= 0
+            fixed[frozen] = out[frozen]
         change = fixed - out
-        delta = np.linalg.norm(change, axis=1)
+        delta = np.linalg.norm(change[painted], axis=1)
         steady = None
         if clean and opt.temporal_window > 0 and opt.iterations == 0:
             steady = change

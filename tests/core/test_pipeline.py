@@ -340,3 +340,15 @@ def test_soft_seeds_scale_the_fill_by_their_confidence(monkeypatch):
     np.testing.assert_allclose(soft.fill, 0.6 * full.fill, atol=1e-12)
     # What the fill does not move is the seedless frame's denoising.
     np.testing.assert_allclose(soft.points - soft.fill, hard.points, atol=1e-12)
+
+
+@pytest.mark.parametrize("strength", [1.0, 0.5])
+def test_unpainted_rows_keep_their_bits_even_negative_zero(neck, strength):
+    """Envelope-0 rows come back bit for bit, the sign of a -0.0 included, at any strength."""
+    points = neck.dented.copy()
+    outside = np.flatnonzero(neck.envelope <= 0)
+    points[outside[:5], 0] = -0.0
+    fairer = DentFairer(neck.counts, neck.indices, len(points), DentFairOptions(strength=strength))
+    res = fairer.fix(points, neck.envelope)
+    assert res.n_seeds > 0
+    assert np.array_equal(res.points[outside].view(np.uint64), points[outside].view(np.uint64))

@@ -1576,8 +1576,9 @@ def dentfair_frame(
         window averages over frames (:mod:`~dentfair_usd.core.temporal`); on a clean region
         under measurable light noise, the whole correction (Notes); None elsewhere.
     fill_normals : (N, 3) float64 or None
-        With ``fill``, or on a clean frame: the unit vertex normals of ``points`` on the
-        region's rows (zero elsewhere), along which the window turns other frames' parts.
+        With ``fill``, or on a clean frame with a temporal window: the unit vertex normals of
+        ``points`` on the region's rows (zero elsewhere), along which the window turns other
+        frames' parts.
     clean : bool
         Fixed without denoising or light noise: the temporal window may average the whole
         correction where it pops between frames
@@ -1600,9 +1601,11 @@ def dentfair_frame(
                 False)
     clean = _fix_frame(points, envelope, options, regions, left_handed, False, normals)
     rows = region.vertices[:region.n_region]
-    fill_normals = np.zeros_like(clean[0])
-    fill_normals[rows] = normals[:region.n_region]
-    if not light:
+    fill_normals = None  # only a temporal window turns parts along them
+    if light or options.temporal_window > 0:
+        fill_normals = np.zeros_like(clean[0])
+        fill_normals[rows] = normals[:region.n_region]
+    if not light:  # then w is 0 too: noise_state's ramps start above its floors
         return clean[0], clean[1], None, fill_normals, True
     # Under light noise the clean fix's own choices shimmer from frame to frame: all of its
     # correction goes to the temporal window, as a denoised frame's fill does.

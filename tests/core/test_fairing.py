@@ -503,6 +503,15 @@ def test_light_noise_is_noisy_by_both_estimators_and_a_mesh_pattern_is_not():
     assert LIGHT_NOISE < umbrella < NOISE_THRESHOLD and fit > FIT_NOISE and noisy
 
 
+def test_light_noise_floors_lie_below_the_ramps():
+    """dentfair_frame returns a clean frame unblended where noise_state finds no light noise:
+    a frame is blended (weight > 0) only above both floors."""
+    from dentfair_usd.core import fairing
+
+    assert fairing.LIGHT_NOISE * (1.0 - fairing.NOISE_BAND) >= fairing.LIGHT_FLOOR
+    assert fairing.FIT_NOISE * (1.0 - fairing.NOISE_BAND) >= fairing.FIT_FLOOR
+
+
 def test_a_blended_frame_leaves_unpainted_rows_bit_for_bit(neck, monkeypatch):
     """A frame under light noise near a threshold is fixed both ways and blended; rows
     outside the painted region are the input's in every part of the result."""

@@ -18,6 +18,7 @@ __all__ = [
     "TangentFrames",
     "directions_to_field",
     "field_to_directions",
+    "front_rings",
     "propagate_directions",
     "relax_directions",
 ]
@@ -63,6 +64,33 @@ def field_to_directions(z: np.ndarray, b1: np.ndarray, b2: np.ndarray) -> np.nda
     return np.cos(phi)[:, None] * b1 + np.sin(phi)[:, None] * b2
 
 
+def front_rings(rows: np.ndarray, cols: np.ndarray, n: int, seeds: np.ndarray) -> np.ndarray:
+    """The advancing front's ring of every vertex: hops from the seeds over the umbrella
+    entries ``(rows[i], cols[i])``.
+
+    Parameters
+    ----------
+    rows, cols : (E,) int
+    n : int
+        Number of vertices M.
+    seeds : (S,) int
+
+    Returns
+    -------
+    (M,) int64, -1 where unreached.
+    """
+    from scipy.sparse.csgraph import dijkstra
+
+    ring = np.full(n, -1, dtype=np.int64)
+    if np.asarray(seeds).size == 0:
+        return ring
+    graph = sp.csr_matrix((np.ones(rows.size), (rows, cols)), shape=(n, n))
+    dist = dijkstra(graph, directed=True, indices=seeds, unweighted=True, min_only=True)
+    reached = np.isfinite(dist)
+    ring[reached] = dist[reached].astype(np.int64)
+    return ring
+
+
 def propagate_directions(
     frames: TangentFrames, n: int, seeds: np.ndarray, seed_field: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -89,17 +117,11 @@ def propagate_directions(
     ring : (M,) int64
         Ring number of every vertex, -1 if unreached.
     """
-    from scipy.sparse.csgraph import dijkstra
-
     rows, cols = frames.rows, frames.cols
     field = np.zeros(n, dtype=np.complex128)
-    ring = np.full(n, -1, dtype=np.int64)
+    ring = front_rings(rows, cols, n, seeds)
     if seeds.size == 0:
         return field, ring
-    graph = sp.csr_matrix((np.ones(rows.size), (rows, cols)), shape=(n, n))
-    dist = dijkstra(graph, directed=True, indices=seeds, unweighted=True, min_only=True)
-    reached = np.isfinite(dist)
-    ring[reached] = dist[reached].astype(np.int64)
     field[seeds] = seed_field / np.maximum(np.abs(seed_field), 1e-300)
     # Parent entries: (i, j) with j one ring nearer the seeds than i.
     parent = (ring[rows] > 0) & (ring[cols] == ring[rows] - 1)

@@ -25,6 +25,7 @@ from .directions import (
     TangentFrames,
     directions_to_field,
     field_to_directions,
+    front_rings,
     propagate_directions,
     relax_directions,
 )
@@ -68,8 +69,10 @@ __all__ = [
     "evenly_curved",
     "cotan_mean_curvature",
     "half_max_radius",
+    "zone_half_width",
     "rim_share",
     "dentfair_frame",
+    "frame_half_widths",
     "guidance_rings",
 ]
 
@@ -1005,6 +1008,7 @@ def dent_zone(
     anomaly: float = 0.1,
     denoised: bool = False,
     background_spread: float = 0.0,
+    half_width: float | None = None,
 ) -> tuple[np.ndarray, float]:
     """How much each vertex belongs to the dent: 1 inside, 0 outside, a ramp in between.
 
@@ -1053,6 +1057,11 @@ def dent_zone(
         ``SIGMA_PER_HALF_MAX`` half-maximum radii (:func:`half_max_radius`): a zone much wider
         than the dent would replace the surface's own shape. On a uniformly curved surface a
         wide zone is filled back to it.
+    half_width : float, optional
+        ``sigma`` to grow the zone by instead of this frame's own reading
+        (:func:`zone_half_width`): the temporal window's trend of it
+        (:func:`~dentfair_usd.core.temporal.half_width_trend`). Not used where this frame
+        reads none (its zone is then every reached vertex).
 
     Returns
     -------
@@ -1063,18 +1072,13 @@ def dent_zone(
     reached = ring >= 0
     if width <= 0 or not reached.any():
         return reached.astype(np.float64), float(ring.max() + 1)
-    excess = sign * (curvature - np.median(curvature[reached]))
-    inflection = _crossing(_ring_mean(ring, excess), 0.0)
-    if inflection is None:
+    sigma = zone_half_width(ring, curvature, adjacency, seeds, sign, background_spread)
+    if sigma is None:
         return reached.astype(np.float64), float(ring.max() + 1)
-    sigma = band_half_width(seeds, adjacency) - 1.0 + inflection
+    if half_width is not None:
+        sigma = float(half_width)
+    excess = sign * (curvature - np.median(curvature[reached]))
     peak = float(np.median(excess[seeds]))
-    # A ramp, not a switch, so the zone does not jump between frames.
-    lo, hi = VARYING_BACKGROUND
-    varying = np.clip((background_spread / max(peak, 1e-300) - lo) / (hi - lo), 0.0, 1.0)
-    if varying > 0:
-        cap = SIGMA_PER_HALF_MAX * half_max_radius(ring, excess, seeds, adjacency)
-        sigma -= varying * max(sigma - cap, 0.0)
     cut = NOISY_ANOMALY if denoised else anomaly
     rel = np.abs(excess) / max(peak, 1e-300)
     member = np.where(reached, np.clip((rel - (cut - 0.05)) / 0.1, 0.0, 1.0), 0.0)
@@ -1088,6 +1092,44 @@ def dent_zone(
     for _ in range(full):
         member = _dilate(member, adjacency, reached)
     return np.maximum(member, rim_share(grow - full) * _dilate(member, adjacency, reached)), sigma
+
+
+def zone_half_width(
+    ring: np.ndarray,
+    curvature: np.ndarray,
+    adjacency: sp.csr_matrix,
+    seeds: np.ndarray,
+    sign: int,
+    background_spread: float = 0.0,
+) -> float | None:
+    """The dent's half-width ``sigma`` in rings, as :func:`dent_zone` reads it off the ring
+    profile: the seed band's half-width (:func:`band_half_width`) less one, plus the
+    interpolated ring where the ring-mean curvature excess first falls to the median, capped
+    at ``SIGMA_PER_HALF_MAX`` half-maximum radii over the ramp of ``VARYING_BACKGROUND``.
+
+    Parameters are :func:`dent_zone`'s.
+
+    Returns
+    -------
+    float, in rings, or None where no vertex is reached or the profile never falls to the
+    median.
+    """
+    reached = ring >= 0
+    if not reached.any():
+        return None
+    excess = sign * (curvature - np.median(curvature[reached]))
+    inflection = _crossing(_ring_mean(ring, excess), 0.0)
+    if inflection is None:
+        return None
+    sigma = band_half_width(seeds, adjacency) - 1.0 + inflection
+    peak = float(np.median(excess[seeds]))
+    # A ramp, not a switch, so the zone does not jump between frames.
+    lo, hi = VARYING_BACKGROUND
+    varying = np.clip((background_spread / max(peak, 1e-300) - lo) / (hi - lo), 0.0, 1.0)
+    if varying > 0:
+        cap = SIGMA_PER_HALF_MAX * half_max_radius(ring, excess, seeds, adjacency)
+        sigma -= varying * max(sigma - cap, 0.0)
+    return float(sigma)
 
 
 # dent_zone's cap on the half-width where the surface's own curvature varies. The half-width
@@ -1552,6 +1594,7 @@ def dentfair_frame(
     regions: RegionCache,
     *,
     left_handed: bool = False,
+    half_widths: tuple[float | None, float | None] = (None, None),
 ) -> tuple[np.ndarray, int, np.ndarray | None, np.ndarray | None, bool]:
     """Remove dents from one frame with the seed's method (paper steps 1-7).
 
@@ -1563,6 +1606,10 @@ def dentfair_frame(
     options : DentFairOptions
     regions : RegionCache
     left_handed : bool
+    half_widths : (float or None, float or None)
+        The dent's half-width in rings to grow the zone by (:func:`dent_zone`) on the fix of
+        the input and on that of a denoised copy, in place of the frame's own reading; None:
+        the frame's own. :func:`frame_half_widths` reads them.
 
     Returns
     -------
@@ -1597,9 +1644,10 @@ def dentfair_frame(
     normals = vertex_normals(p, region.topology, left_handed=left_handed)
     w, light = _noise_state(p, region.topology, normals, region.n_region, options)
     if w == 1.0:
-        return (*_fix_frame(points, envelope, options, regions, left_handed, True, normals),
-                False)
-    clean = _fix_frame(points, envelope, options, regions, left_handed, False, normals)
+        return (*_fix_frame(points, envelope, options, regions, left_handed, True, normals,
+                            half_widths[1]), False)
+    clean = _fix_frame(points, envelope, options, regions, left_handed, False, normals,
+                       half_widths[0])
     rows = region.vertices[:region.n_region]
     fill_normals = None  # only a temporal window turns parts along them
     if light or options.temporal_window > 0:
@@ -1613,7 +1661,8 @@ def dentfair_frame(
     fill[rows] = (1.0 - w) * (clean[0][rows] - np.asarray(points, dtype=np.float64)[rows])
     if w == 0.0:
         return clean[0], clean[1], fill, fill_normals, False
-    noisy = _fix_frame(points, envelope, options, regions, left_handed, True, normals)
+    noisy = _fix_frame(points, envelope, options, regions, left_handed, True, normals,
+                       half_widths[1])
     if noisy[2] is not None:
         fill += w * noisy[2]
     fixed = clean[0]  # blended on the painted rows only: elsewhere both are the input, and
@@ -1621,20 +1670,47 @@ def dentfair_frame(
     return fixed, (noisy if w >= 0.5 else clean)[1], fill, fill_normals, False
 
 
-def _fix_frame(
+class _Seeded(NamedTuple):
+    """Steps 1-2 of one frame's fix (:func:`_seed_frame`), on the region's local vertices."""
+
+    out: np.ndarray
+    """(N, 3) float64 copy of the frame's points, which the fix writes into"""
+    region: Region
+    p_in: np.ndarray
+    """(M, 3) the input's points"""
+    e: np.ndarray
+    """(M,) envelope"""
+    p: np.ndarray
+    """(M, 3) the points fixed: the input's or a denoised copy"""
+    normals: np.ndarray
+    """(M, 3) unit vertex normals of ``p``"""
+    slide: np.ndarray
+    """(M, 3) the tangential part of the denoising (zero on the input)"""
+    k_surface: np.ndarray
+    """(n_region,) fast curvature"""
+    k: np.ndarray
+    """(n_region,) its excess over the surface's own (:func:`curvature_excess`)"""
+    h: float
+    """median edge length"""
+    seeds: np.ndarray
+    kind: np.ndarray
+    confidence: float
+    """the fill's scale (below 1 for the soft seeds of a denoised frame)"""
+
+
+def _seed_frame(
     points: np.ndarray, envelope: np.ndarray, options: DentFairOptions, regions: RegionCache,
     left_handed: bool, denoised: bool, normals: np.ndarray,
-) -> tuple[np.ndarray, int, np.ndarray | None, np.ndarray | None]:
-    """:func:`dentfair_frame` on the input (``denoised`` False) or on a denoised copy;
-    ``normals`` are the region's unit vertex normals of ``points``."""
+) -> _Seeded:
+    """Steps 1-2 of :func:`_fix_frame`: the region (denoised if asked), its fast curvature
+    and the seeds on the valley (or ridge)."""
     out = np.array(points, dtype=np.float64)
     region = regions.get(envelope > 0)
     sub = region.topology
-    nr, m = region.n_region, region.vertices.size
+    nr = region.n_region
     p_in = out[region.vertices]
     e = envelope[region.vertices]
     p = p_in
-    input_normals = normals
     slide = np.zeros_like(p_in)  # the tangential part of the denoising, added to the result
     if denoised:
         # Scanner-like noise hides the valley and makes every curvature estimate random: work
@@ -1665,6 +1741,79 @@ def _fix_frame(
                                    **{**seed_kwargs, "min_component": NOISY_SOFT_COMPONENT})
         confidence = seed_confidence(seeds, region.region_adjacency, NOISY_SOFT_COMPONENT,
                                      NOISY_MIN_COMPONENT)
+    return _Seeded(out, region, p_in, e, p, normals, slide, k_surface, k, h, seeds, kind,
+                   confidence)
+
+
+def _zone_curvature(seeded: _Seeded, options: DentFairOptions, denoised: bool
+                    ) -> tuple[np.ndarray, int, float]:
+    """What :func:`dent_zone` reads besides the rings: the smoothed curvature excess, the
+    valley's sign (+1) or the ridge's (-1), and the spread of the surface's own curvature."""
+    ks = graph_average(seeded.k, seeded.region.graph,
+                       options.curvature_smoothing + (NOISY_ZONE_SMOOTHING if denoised else 0))
+    sign = 1 if seeded.kind[0] > 0 else -1
+    return ks, sign, float(np.std(seeded.k_surface - seeded.k))
+
+
+def _frame_half_width(
+    points: np.ndarray, envelope: np.ndarray, options: DentFairOptions, regions: RegionCache,
+    left_handed: bool, denoised: bool, normals: np.ndarray,
+) -> float | None:
+    """The dent's half-width :func:`_fix_frame` would grow its zone by (:func:`zone_half_width`),
+    from steps 1-2 alone; None without seeds or a zone to grow."""
+    seeded = _seed_frame(points, envelope, options, regions, left_handed, denoised, normals)
+    if seeded.seeds.size == 0 or options.zone_width <= 0:
+        return None
+    region = seeded.region
+    sub, nr = region.topology, region.n_region
+    ring = front_rings(sub.umbrella_rows, sub.umbrella_indices, region.vertices.size,
+                       seeded.seeds)
+    ks, sign, spread = _zone_curvature(seeded, options, denoised)
+    return zone_half_width(ring[:nr], ks, region.region_adjacency, seeded.seeds, sign, spread)
+
+
+def frame_half_widths(
+    points: np.ndarray,
+    envelope: np.ndarray,
+    options: DentFairOptions,
+    regions: RegionCache,
+    *,
+    left_handed: bool = False,
+) -> tuple[float | None, float | None]:
+    """The dent's half-width in rings as :func:`dentfair_frame` reads it on this frame, on
+    the fix of the input and on that of a denoised copy (each None where the frame does not
+    take that path, finds no seeds or grows no zone): paper steps 1-2 and the ring profile,
+    without the fill.
+
+    Parameters are :func:`dentfair_frame`'s.
+
+    Returns
+    -------
+    (float or None, float or None)
+    """
+    region = regions.get(envelope > 0)
+    p = np.asarray(points, dtype=np.float64)[region.vertices]
+    normals = vertex_normals(p, region.topology, left_handed=left_handed)
+    w, light = _noise_state(p, region.topology, normals, region.n_region, options)
+    args = (points, envelope, options, regions, left_handed)
+    clean = None if w == 1.0 else _frame_half_width(*args, False, normals)
+    noisy = (_frame_half_width(*args, True, normals) if w == 1.0 or (light and w > 0.0)
+             else None)
+    return clean, noisy
+
+
+def _fix_frame(
+    points: np.ndarray, envelope: np.ndarray, options: DentFairOptions, regions: RegionCache,
+    left_handed: bool, denoised: bool, normals: np.ndarray, half_width: float | None = None,
+) -> tuple[np.ndarray, int, np.ndarray | None, np.ndarray | None]:
+    """:func:`dentfair_frame` on the input (``denoised`` False) or on a denoised copy;
+    ``normals`` are the region's unit vertex normals of ``points``; ``half_width`` is
+    :func:`dent_zone`'s."""
+    input_normals = normals
+    seeded = _seed_frame(points, envelope, options, regions, left_handed, denoised, normals)
+    out, region, p_in, e, p, normals, slide, k_surface, k, h, seeds, kind, confidence = seeded
+    sub = region.topology
+    nr, m = region.n_region, region.vertices.size
     if seeds.size == 0:
         if denoised:
             w = envelope_weight(e, options.envelope_sweeps)[:, None]
@@ -1700,13 +1849,11 @@ def _fix_frame(
     coherence = np.abs(field)
 
     # The unknowns: the dent's zone inside the region.
-    ks = graph_average(k, region.graph,
-                       options.curvature_smoothing + (NOISY_ZONE_SMOOTHING if denoised else 0))
-    sign = 1 if kind[0] > 0 else -1
+    ks, sign, spread = _zone_curvature(seeded, options, denoised)
     membership = np.zeros(m)
     membership[:nr], sigma = dent_zone(ring[:nr], ks, region.region_adjacency, seeds, sign,
                                        options.zone_width, denoised=denoised,
-                                       background_spread=float(np.std(k_surface - k)))
+                                       background_spread=spread, half_width=half_width)
     free, hold = zone_hold(membership)
 
     # Step 6: anisotropic relaxation.

@@ -4,6 +4,7 @@ from dentfair_usd.core.directions import (
     TangentFrames,
     directions_to_field,
     field_to_directions,
+    front_rings,
     propagate_directions,
     relax_directions,
 )
@@ -106,3 +107,17 @@ def test_transport_is_the_double_angle_of_b1_carried_into_the_neighbours_plane()
                      np.einsum("ij,ij->i", v, frames.b1[rows]))
     np.testing.assert_allclose(frames.transport, np.exp(2j * rho), atol=1e-12)
     np.testing.assert_allclose(np.abs(frames.transport), 1.0)
+
+
+def test_front_rings_are_the_hops_from_the_seeds_the_front_advances_by(neck):
+    from dentfair_usd.core.topology import graph_rings
+
+    frames, _ = _frames(neck)
+    n = neck.topo.n_vertices
+    seeds = np.flatnonzero(np.isclose(neck.truth[:, 2], 1.0, atol=1e-9))
+    ring = front_rings(frames.rows, frames.cols, n, seeds)
+    assert np.array_equal(ring, graph_rings(neck.topo.adjacency, seeds))
+    _, carried = propagate_directions(frames, n, seeds, np.ones(seeds.size, dtype=complex))
+    assert np.array_equal(ring, carried)
+    assert np.array_equal(front_rings(frames.rows, frames.cols, n, np.array([], int)),
+                          np.full(n, -1))

@@ -21,6 +21,7 @@ from dentfair_usd.core.fairing import (
     half_max_radius,
     nondegenerate,
     solve_fairing,
+    zone_half_width,
     zone_hold,
 )
 from dentfair_usd.core.linalg import factor_spd
@@ -337,6 +338,55 @@ def test_dent_zone_caps_a_runaway_width_only_on_a_varying_background():
     g = (1.0 - r * r) * np.exp(-0.5 * r * r)
     assert (dent_zone(ring, g, adj, seeds, 1, 3.5, background_spread=hi * 2.0)[1]
             == dent_zone(ring, g, adj, seeds, 1, 3.5)[1])
+
+
+def test_zone_half_width_is_the_half_width_dent_zone_grows_by():
+    ring = np.abs(np.arange(-60, 61))
+    adj = _chain(ring.size)
+    seeds = np.flatnonzero(ring == 0)
+    for sigma in (3.0, 4.5):
+        r = ring / sigma
+        k = (1.0 - r * r) * np.exp(-0.5 * r * r)
+        got = zone_half_width(ring, k, adj, seeds, 1)
+        assert got == dent_zone(ring, k, adj, seeds, 1, 3.5)[1]
+        # The inflection of a Gaussian dent, plus half of the one-vertex seed band.
+        assert got == pytest.approx(sigma + 0.5, abs=0.05)
+    assert zone_half_width(np.full(5, -1), np.zeros(5), _chain(5), np.array([0]), 1) is None
+
+
+def test_dent_zone_grows_by_a_given_half_width_in_place_of_its_own():
+    ring = np.abs(np.arange(-60, 61))
+    adj = _chain(ring.size)
+    seeds = np.flatnonzero(ring == 0)
+    r = ring / 3.5
+    k = (1.0 - r * r) * np.exp(-0.5 * r * r)
+    own, sigma = dent_zone(ring, k, adj, seeds, 1, 3.5)
+    same, s2 = dent_zone(ring, k, adj, seeds, 1, 3.5, half_width=sigma)
+    assert s2 == sigma and np.array_equal(same, own)
+    wider, s3 = dent_zone(ring, k, adj, seeds, 1, 3.5, half_width=sigma + 1.0)
+    assert s3 == sigma + 1.0 and wider.sum() > own.sum() + 1.0 and np.all(wider >= own)
+
+
+@pytest.mark.parametrize("state", [(0.0, False), (1.0, False), (0.3, True)])
+def test_frame_half_widths_read_what_the_fix_grows_its_zone_by(neck, monkeypatch, state):
+    """On each path of dentfair_frame (clean, denoised, both blended under light noise), the
+    fix given the frame's own readings is the fix, bit for bit; another half-width moves it."""
+    import dentfair_usd.core.fairing as fairing
+    from dentfair_usd.core.options import DentFairOptions
+    from dentfair_usd.core.pipeline import DentFairer
+
+    monkeypatch.setattr(fairing, "noise_state", lambda *a, **k: state)
+    fairer = DentFairer(neck.counts, neck.indices, len(neck.dented),
+                        DentFairOptions(temporal_window=5))
+    points = neck.dented + 2e-4 * np.random.default_rng(7).normal(size=neck.dented.shape)
+    widths = fairer.half_widths(points, neck.envelope)
+    w, light = state
+    assert (widths[0] is not None) == (w < 1.0)
+    assert (widths[1] is not None) == (w == 1.0 or (light and w > 0.0))
+    own = fairer.fix(points, neck.envelope)
+    assert np.array_equal(fairer.fix(points, neck.envelope, widths).points, own.points)
+    moved = tuple(None if v is None else 1.3 * v for v in widths)
+    assert not np.array_equal(fairer.fix(points, neck.envelope, moved).points, own.points)
 
 
 def test_band_half_width_follows_the_erosion_count_without_steps():

@@ -37,8 +37,8 @@ from typing import NamedTuple
 import numpy as np
 
 __all__ = ["rotate_between", "window_weights", "end_weights", "trend_weights", "pop_ratio",
-           "steady_share", "steadied_weights", "TemporalWindow", "filter_sequence",
-           "filter_results"]
+           "steady_share", "steadied_weights", "half_width_trend", "half_width_trends",
+           "TemporalWindow", "filter_sequence", "filter_results"]
 
 # At a shot's ends the window is shifted inward to its full 2 K + 1 samples and its weights
 # are this share of a weighted linear fit evaluated at the frame, the rest the cut triangle.
@@ -444,6 +444,64 @@ class TemporalWindow:
         out = np.array(points, dtype=np.float64)
         out[at] += share * (average - own[5])
         return out, True
+
+
+def half_width_trend(values: Sequence[float | None], offsets: Sequence[int]) -> float | None:
+    """A dent's half-width at a frame read over its window: the Theil-Sen line through the
+    window's per-frame readings, at the frame, kept within their range.
+
+    Each frame reads the half-width off its own ring profile (the dent's zone grows with it,
+    :func:`~dentfair_usd.core.fairing.dent_zone`), and that reading moves by about 1.5 % from
+    frame to frame as the seed set changes, which made the fix pop (the triangulated sphere's
+    hold-out shot of 30 frames: jitter 1.53, 0.64 with the half-width fixed). The median of
+    the pairwise slopes and then of the intercepts follows a dent that widens or narrows
+    steadily, which the window's median did not (a wave of 10 frames: residual 0.043 ->
+    0.078), and ignores the readings of a few frames off the line.
+
+    Parameters
+    ----------
+    values : (W,) float or None
+        The window's readings in time order; None where a frame reads none.
+    offsets : (W,) int
+        Their sample offsets from the frame.
+
+    Returns
+    -------
+    float, or None where no frame of the window reads one.
+    """
+    have = [(float(j), float(v)) for j, v in zip(offsets, values, strict=True) if v is not None]
+    if not have:
+        return None
+    x, y = (np.array(a) for a in zip(*have, strict=True))
+    i, j = np.triu_indices(x.size, 1)
+    slope = float(np.median((y[j] - y[i]) / (x[j] - x[i]))) if i.size else 0.0
+    return float(np.clip(np.median(y - slope * x), y.min(), y.max()))
+
+
+def half_width_trends(measured: Sequence[tuple[float | None, ...]], half_width: int,
+                      ) -> list[tuple[float | None, ...]]:
+    """:func:`half_width_trend` at every sample of a run of consecutive samples, over the
+    ``half_width`` samples on each side (fewer within that of the run's ends), each entry
+    of the tuples (the fix of the input, of a denoised copy) on its own.
+
+    Parameters
+    ----------
+    measured : (F,) tuples of float or None
+        Per sample, e.g. :func:`~dentfair_usd.core.fairing.frame_half_widths`.
+    half_width : int >= 0
+
+    Returns
+    -------
+    (F,) tuples of float or None
+    """
+    n = len(measured)
+    out = []
+    for t in range(n):
+        lo, hi = max(0, t - half_width), min(n, t + half_width + 1)
+        offsets = range(lo - t, hi - t)
+        out.append(tuple(half_width_trend([m[e] for m in measured[lo:hi]], offsets)
+                         for e in range(len(measured[t]))))
+    return out
 
 
 def _same_rows(a: np.ndarray | None, b: np.ndarray | None) -> bool:

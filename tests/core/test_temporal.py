@@ -7,6 +7,8 @@ from dentfair_usd.core.temporal import (
     end_weights,
     filter_results,
     filter_sequence,
+    half_width_trend,
+    half_width_trends,
     pop_ratio,
     rotate_between,
     steadied_weights,
@@ -327,3 +329,39 @@ def test_a_clean_window_averages_the_corrections_only_where_they_pop():
     for t in short:
         np.testing.assert_allclose(short[t][0] - short[t][2], four[t][0] - four[t][2],
                                    atol=1e-6)
+
+
+def test_half_width_trend_follows_a_line_and_ignores_a_few_readings_off_it():
+    offsets = np.arange(-5, 6)
+    line = 3.0 + 0.02 * offsets
+    assert half_width_trend(list(line), offsets) == pytest.approx(3.0, abs=1e-12)
+    # The frame at the window's first sample: the line there, not at the window's middle.
+    assert half_width_trend(list(line), offsets + 5) == pytest.approx(2.9, abs=1e-12)
+    off = line.copy()
+    off[[1, 7]] += (0.3, -0.25)  # two frames whose seed sets changed
+    assert half_width_trend(list(off), offsets) == pytest.approx(3.0, abs=1e-12)
+    mean = np.average(off, weights=6 - np.abs(offsets))  # a weighted mean is pulled off it
+    assert abs(mean - 3.0) > 0.01
+
+
+def test_half_width_trend_stays_within_the_readings_and_skips_frames_without_one():
+    assert half_width_trend([None, None], [-1, 0]) is None
+    assert half_width_trend([None, 2.5, None], [-1, 0, 1]) == 2.5
+    # Two readings: their line at the frame; extrapolated past them it is held at their range.
+    assert half_width_trend([2.0, None, 3.0], [-1, 0, 1]) == pytest.approx(2.5)
+    assert half_width_trend([2.0, 2.5, None, None], [-3, -2, -1, 0]) == 2.5
+    with pytest.raises(ValueError):
+        half_width_trend([1.0, 2.0], [0])
+
+
+def test_half_width_trends_cut_the_window_at_the_run_s_ends_and_keep_each_path_apart():
+    clean = [2.0 + 0.1 * t for t in range(8)]
+    measured = [(c, None if t < 3 else 4.0) for t, c in enumerate(clean)]
+    got = half_width_trends(measured, 2)
+    assert len(got) == 8
+    assert [g[0] for g in got] == pytest.approx(clean)  # a line is kept, ends included
+    assert [g[1] for g in got] == [None, 4.0, 4.0, 4.0, 4.0, 4.0, 4.0, 4.0]
+    # Each sample reads only its own window: a reading 3 samples away does not reach it.
+    bumped = [(c + (1.0 if t == 7 else 0.0), d) for t, (c, d) in enumerate(measured)]
+    assert half_width_trends(bumped, 2)[:5] == got[:5]
+    assert half_width_trends(measured, 0) == measured

@@ -33,6 +33,7 @@ __all__ = [
     "run_fix",
     "run_merge",
     "process_frame",
+    "measure_frame",
     "default_workers",
 ]
 
@@ -187,36 +188,62 @@ def _reader(input_path: str):
     return r
 
 
+def _fairer(reader: Any, plan: Any) -> Any:
+    """This process's ``DentFairer`` of ``plan``'s mesh, built on first use."""
+    from .core import DentFairer
+
+    key = (plan.path, plan.options, plan.left_handed)
+    fairer = _STATE["fairers"].get(key)
+    if fairer is None:
+        counts, indices = reader.topology(plan)
+        fairer = DentFairer(counts, indices, plan.n_points, plan.options,
+                            left_handed=plan.left_handed)
+        _STATE["fairers"][key] = fairer
+    return fairer
+
+
+HalfWidths = tuple[float | None, float | None]
+
+
+def measure_frame(input_path: str, t: float | None, plans: Sequence[Any]
+                  ) -> list[tuple[str, HalfWidths]]:
+    """The dent's half-width of every mesh of ``plans`` at time ``t``
+    (``DentFairer.half_widths``), the first pass of a job with a temporal window; runs in a
+    worker (or in process)."""
+    reader = _reader(input_path)
+    out = []
+    for plan in plans:
+        pts, env = reader.read(plan, t)
+        out.append((plan.path, _fairer(reader, plan).half_widths(pts, env)))
+    return out
+
+
 def process_frame(input_path: str, t: float | None, plans: Sequence[Any],
-                  context: Sequence[str] = ()) -> list[FrameOutput]:
+                  context: Sequence[str] = (),
+                  half_widths: dict[str, HalfWidths] | None = None) -> list[FrameOutput]:
     """Fix every mesh of ``plans`` at time ``t``; runs in a worker (or in process).
 
     For the meshes named in ``context``, ``t`` is only a sample of their temporal window:
     their output carries the window's parts and normals, no points, and where the fix would
-    give none (``DentFairer.windowed``) it is not computed at all.
+    give none (``DentFairer.windowed``) it is not computed at all. ``half_widths`` holds, for
+    the meshes it names, the dent's half-widths read over the window
+    (:func:`~dentfair_usd.core.temporal.half_width_trends`) that their zone grows by.
 
     The stage and each mesh's ``DentFairer`` are cached per process and reused across frames.
     """
-    from .core import DentFairer
-
     reader = _reader(input_path)
     out = []
     for plan in plans:
-        key = (plan.path, plan.options, plan.left_handed)
-        fairer = _STATE["fairers"].get(key)
-        if fairer is None:
-            counts, indices = reader.topology(plan)
-            fairer = DentFairer(counts, indices, plan.n_points, plan.options,
-                                left_handed=plan.left_handed)
-            _STATE["fairers"][key] = fairer
+        fairer = _fairer(reader, plan)
+        widths = (half_widths or {}).get(plan.path, (None, None))
         pts, env = reader.read(plan, t)
         rows = np.flatnonzero(env > 0)
         if plan.path in context:
-            res = fairer.fix(pts, env) if fairer.windowed(env) else None
+            res = fairer.fix(pts, env, widths) if fairer.windowed(env) else None
             out.append(FrameOutput(plan.path, t, None, 0, 0.0, 0.0, 0, rows=rows,
                                    **({} if res is None else _window_parts(res, rows))))
             continue
-        res = fairer.fix(pts, env)
+        res = fairer.fix(pts, env, widths)
         fixed = res.points.astype(np.float32)
         painted = pts[rows]
         window = {}
@@ -249,7 +276,7 @@ def _movement(fixed: np.ndarray, source: np.ndarray) -> tuple[float, float, int]
 
 # --- executors --------------------------------------------------------------------------------
 
-Task = tuple[str, "float | None", tuple, tuple]
+Task = tuple  # the arguments of one process_frame or measure_frame call
 
 
 @contextmanager
@@ -263,10 +290,10 @@ def _fresh_state() -> Iterator[None]:
         _STATE.update(reader=None, fairers={})
 
 
-def _in_process(tasks: list[Task]) -> Iterator[list[FrameOutput]]:
+def _in_process(tasks: list[Task], fn: Callable[..., Any]) -> Iterator[Any]:
     with _fresh_state():
         for task in tasks:
-            yield process_frame(*task)
+            yield fn(*task)
 
 
 # Children started before the stage is planned, when the number of frames is not known yet;
@@ -366,11 +393,12 @@ class _LocalPool:
         group.sent += 1
         return fut
 
-    def run(self, tasks: list[Task]) -> Iterator[list[FrameOutput]]:
-        """Results of ``tasks`` in order, computed by the children and by this process."""
+    def run(self, tasks: list[Task], fn: Callable[..., Any] = process_frame) -> Iterator[Any]:
+        """Results of ``fn(*task)`` for ``tasks`` in order, computed by the children and by
+        this process."""
         with _fresh_state():
-            yield from _shared(tasks, lambda task: self.submit(process_frame, *task),
-                               lambda task: process_frame(*task), self.ready,
+            yield from _shared(tasks, lambda task: self.submit(fn, *task),
+                               lambda task: fn(*task), self.ready,
                                ahead=self.AHEAD, limit=4 * (self.children + 1),
                                children=self.children)
 
@@ -449,7 +477,7 @@ def _shared(tasks: list[Task], submit: Callable[[Task], Any], compute: Callable[
             fut.cancel()
 
 
-def _dask(tasks: list[Task], address: str) -> Iterator[list[FrameOutput]]:
+def _dask(tasks: list[Task], address: str, fn: Callable[..., Any]) -> Iterator[Any]:
     from .usd.errors import DentFairInputError
 
     try:
@@ -464,8 +492,7 @@ def _dask(tasks: list[Task], address: str) -> Iterator[list[FrameOutput]]:
         raise DentFairInputError(f"cannot reach the Dask scheduler {address!r}: {exc}") from None
     try:
         n = max(1, len(client.scheduler_info().get("workers", {})))
-        yield from _windowed(tasks, lambda task: client.submit(process_frame, *task, pure=False),
-                             2 * n)
+        yield from _windowed(tasks, lambda task: client.submit(fn, *task, pure=False), 2 * n)
     finally:
         client.close()
 
@@ -488,12 +515,52 @@ def _windowed(tasks: list[Task], submit: Callable[[Task], Any],
             fut.cancel()
 
 
-def _executor(tasks: list[Task], pool: _LocalPool | None, scheduler: str | None):
+def _executor(tasks: list[Task], pool: _LocalPool | None, scheduler: str | None,
+              fn: Callable[..., Any]) -> Iterator[Any]:
+    """Results of ``fn(*task)`` for ``tasks``, in order."""
     if scheduler:
-        return _dask(tasks, scheduler)
+        return _dask(tasks, scheduler, fn)
     if pool is None:
-        return _in_process(tasks)
-    return pool.run(tasks)
+        return _in_process(tasks, fn)
+    return pool.run(tasks, fn)
+
+
+def _read_half_widths(input_path: str, plans: Sequence[Any], pool: _LocalPool | None,
+                      scheduler: str | None) -> dict[float | None, dict[str, HalfWidths]]:
+    """The first pass of a job with a temporal window: every mesh's dent half-width on each
+    sample its fixes' windows hold (``MeshPlan.measure`` past the context), then read over
+    the window at each sample it fixes (:func:`~dentfair_usd.core.temporal.half_width_trends`
+    over the ``K`` samples on each side). A chunk reads the same windows as one run over the
+    shot, so it fixes its frames with the same half-widths.
+
+    Returns
+    -------
+    {time: {mesh path: half-widths}} for the samples fixed (written or context).
+    """
+    from .core.temporal import half_width_trends
+
+    reading = [p for p in plans if p.options.method == "dentfair"
+               and p.options.temporal_window > 0]
+    by_time: dict[float | None, list] = {}
+    for plan in reading:
+        for t in (*plan.times, *plan.context, *plan.measure):
+            by_time.setdefault(t, []).append(plan)
+    times = sorted(by_time, key=lambda t: (t is not None, t or 0.0))
+    measured: dict[str, dict[float | None, HalfWidths]] = {p.path: {} for p in reading}
+    tasks: list[Task] = [(input_path, t, tuple(by_time[t])) for t in times]
+    for t, outputs in zip(times, _executor(tasks, pool, scheduler, measure_frame), strict=True):
+        for path, widths in outputs:
+            measured[path][t] = widths
+    out: dict[float | None, dict[str, HalfWidths]] = {}
+    for plan in reading:
+        seen = measured[plan.path]
+        samples = sorted(seen, key=lambda t: (t is not None, t or 0.0))
+        trends = half_width_trends([seen[t] for t in samples], plan.options.temporal_window)
+        fixed = {*plan.times, *plan.context}
+        for t, widths in zip(samples, trends, strict=True):
+            if t in fixed:
+                out.setdefault(t, {})[plan.path] = widths
+    return out
 
 
 # --- jobs -------------------------------------------------------------------------------------
@@ -563,13 +630,14 @@ def _fix(req: FixRequest, pool: _LocalPool | None, progress: ProgressFn | None,
         for t in (*plan.times, *plan.context):
             by_time.setdefault(t, []).append(plan)
     times = sorted(by_time, key=lambda t: (t is not None, t or 0.0))
+    if pool is not None:
+        pool.fit(len(times))
+    widths = _read_half_widths(input_path, plans, pool, req.scheduler)
     tasks: list[Task] = [
         (input_path, t, tuple(by_time[t]),
-         tuple(p.path for p in by_time[t] if t in p.context))
+         tuple(p.path for p in by_time[t] if t in p.context), widths.get(t, {}))
         for t in times
     ]
-    if pool is not None:
-        pool.fit(len(tasks))
     stats: dict[str, list[dict[str, Any]]] = {p.path: [] for p in plans}
     settings = _settings_record(plans)
     written = [t for t in times if any(t in p.times for p in by_time[t])]  # in that order
@@ -578,7 +646,8 @@ def _fix(req: FixRequest, pool: _LocalPool | None, progress: ProgressFn | None,
     carriers = {p.path: _NormalsCarrier(stage, p, input_path) for p in plans if p.normals}
     with OverrideWriter(output, stage.GetRootLayer(), [p.path for p in plans],
                         req.flush_bytes) as writer:
-        for done, outputs in enumerate(_executor(tasks, pool, req.scheduler), 1):
+        for done, outputs in enumerate(_executor(tasks, pool, req.scheduler, process_frame),
+                                       1):
             for o in outputs:
                 for w in (windows[o.path].outputs(o) if o.path in windows else [o]):
                     writer.set_points(w.path, w.time, w.points)

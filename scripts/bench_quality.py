@@ -26,9 +26,11 @@ every selected noisy case again with frame 0's noise carried by the surface to e
 (``cases.baked_noise``), as a scan's noise is, instead of drawn anew each frame: the input's
 changes over time are then the dent's alone, and the jitter ratio is measured against them.
 The ``dentfair`` rows go through its temporal window (``--temporal-window K``, default the
-option's; ``core.temporal.filter_results``) as ``dentfair fix`` writes them, and where that
-changed anything (a denoised region, or clean corrections that pop) a ``dentfair per frame``
-row shows the fix before it;
+option's) as ``dentfair fix`` writes them: each frame fixed with the dent's half-width read
+over the window (``DentFairer.half_widths``, ``core.temporal.half_width_trends``), then
+averaged where its region was denoised or its clean corrections pop
+(``core.temporal.filter_results``); where that changed anything a ``dentfair per frame`` row
+shows each frame fixed on its own;
 ``ms/frame`` includes the window.
 ``ms/frame`` is the wall time of the per-frame call (set-up, done once per mesh, excluded);
 ``--stages`` rows time the whole CLI run, Python start-up and USD I/O included.
@@ -71,7 +73,7 @@ from dentfair_usd.core.fairing import envelope_weight  # noqa: E402
 from dentfair_usd.core.normals import vertex_normals  # noqa: E402
 from dentfair_usd.core.options import DentFairOptions  # noqa: E402
 from dentfair_usd.core.pipeline import DentFairer, FrameResult, remove_dents  # noqa: E402
-from dentfair_usd.core.temporal import filter_results  # noqa: E402
+from dentfair_usd.core.temporal import filter_results, half_width_trends  # noqa: E402
 from dentfair_usd.core.topology import MeshTopology  # noqa: E402
 
 CORE_METHODS = ("dentfair", "laplacian", "taubin")
@@ -104,7 +106,12 @@ def core_runner(case: case_lib.DentCase, method: str) -> Runner:
     )
     if not np.array_equal(first, fairer.fix(case.dented[0], case.envelope).points):
         raise RuntimeError("DentFairer.fix and remove_dents disagree on frame 0")
-    return lambda d: fairer.fix(d, case.envelope)
+
+    def run(d: np.ndarray, half_widths: tuple = (None, None)) -> FrameResult:
+        return fairer.fix(d, case.envelope, half_widths)
+
+    run.half_widths = lambda d: fairer.half_widths(d, case.envelope)  # type: ignore[attr-defined]
+    return run
 
 
 def trimesh_runner(case: case_lib.DentCase, method: str) -> Runner:
@@ -182,9 +189,9 @@ PER_FRAME = "dentfair per frame"  # dentfair without its temporal window
 def bench_case(case: case_lib.DentCase, methods: list[str], window: int | None = None) -> dict:
     """Rows for the dented input and every method on one case.
 
-    ``dentfair`` runs per frame and then through its temporal window (``window`` samples on
-    each side, default the option's), as ``dentfair fix`` writes it; where the window changed
-    anything a ``dentfair per frame`` row shows the frames before it.
+    ``dentfair`` runs through its temporal window (``window`` samples on each side, default
+    the option's), as ``dentfair fix`` writes it; where the window changed anything a
+    ``dentfair per frame`` row shows each frame fixed on its own.
     """
     if window is None:
         window = DentFairOptions().temporal_window
@@ -202,24 +209,31 @@ def bench_case(case: case_lib.DentCase, methods: list[str], window: int | None =
             run = make_runner(case, method)
             row["setup_ms"] = 1e3 * (time.perf_counter() - t0)
             out, elapsed = [], 0.0
-            for d in D:
+            windowed = method == "dentfair" and window > 0
+            widths = [(None, None)] * len(D)
+            if windowed:  # the first pass: the dent's half-width read over the window
                 t0 = time.perf_counter()
-                out.append(run(d))
+                widths = half_width_trends([run.half_widths(d) for d in D], window)
+                elapsed += time.perf_counter() - t0
+            for d, w in zip(D, widths, strict=True):
+                t0 = time.perf_counter()
+                out.append(run(d, w) if windowed else run(d))
                 elapsed += time.perf_counter() - t0
             results = out if out and isinstance(out[0], FrameResult) else None
             if results is not None:
                 out = [r.points for r in results]
             P = np.stack(out)
-            if (method == "dentfair" and window > 0
-                    and any(r.fill is not None or r.steady is not None for r in results)):
-                per_frame_ms = 1e3 * elapsed / len(D)
+            if windowed:
+                if any(r.fill is not None or r.steady is not None for r in results):
+                    t0 = time.perf_counter()
+                    P = filter_results(results, window)
+                    elapsed += time.perf_counter() - t0
                 t0 = time.perf_counter()
-                filtered = filter_results(results, window)
-                elapsed += time.perf_counter() - t0
-                if not np.array_equal(filtered, P):
-                    rows.append({"method": PER_FRAME, **quality(P, T, D, e, topo),
-                                 "ms_per_frame": per_frame_ms})
-                P = filtered
+                alone = np.stack([run(d).points for d in D])  # each frame on its own
+                alone_ms = 1e3 * (time.perf_counter() - t0) / len(D)
+                if not np.array_equal(alone, P):
+                    rows.append({"method": PER_FRAME, **quality(alone, T, D, e, topo),
+                                 "ms_per_frame": alone_ms})
             row.update(quality(P, T, D, e, topo))
             row["ms_per_frame"] = 1e3 * elapsed / len(D)
         except Exception as exc:  # a failing method is a row, not the end of the benchmark

@@ -223,15 +223,36 @@ def frame_range(n: int) -> str:
 # --- child: the per-frame loop (I/O floor, peer, product) ------------------------------------
 
 def _compute(kind: str, reader, plan, counts: np.ndarray, indices: np.ndarray):  # noqa: ANN001, ANN202
-    """The per-frame ``(points, envelope) -> points`` of ``kind``: ``io``, ``peer``, ``product``."""
+    """The per-frame ``(points, envelope, time) -> points`` of ``kind``: ``io``, ``peer``,
+    ``product``.
+
+    The product's is what ``dentfair fix`` computes for the frame: with a temporal window, the
+    dent's half-width of the sample ``K`` ahead (read from the stage again, as the job's first
+    pass does), then the frame's fix with the half-width read over its window; the first call
+    also reads the first ``K`` samples' half-widths.
+    """
     if kind == "product":
         from dentfair_usd.core import DentFairer
+        from dentfair_usd.core.temporal import half_width_trends
 
         fairer = DentFairer(counts, indices, plan.n_points, plan.options,
                             left_handed=plan.left_handed)
+        k = plan.options.temporal_window
+        reads = plan.options.method == "dentfair" and k > 0
+        samples = sorted({*plan.times, *plan.context, *plan.measure})
+        where = {t: i for i, t in enumerate(samples)}
+        measured: list = []
 
-        def compute(pts: np.ndarray, env: np.ndarray) -> np.ndarray:
-            return fairer.fix(pts, env).points
+        def compute(pts: np.ndarray, env: np.ndarray, t: float) -> np.ndarray:
+            if not reads:
+                return fairer.fix(pts, env).points
+            i = where[t]
+            while len(measured) < min(i + k + 1, len(samples)):
+                p, e = reader.read(plan, samples[len(measured)])
+                measured.append(fairer.half_widths(p, e))
+            lo = max(0, i - k)
+            widths = half_width_trends(measured[lo:i + k + 1], k)[i - lo]
+            return fairer.fix(pts, env, widths).points
     elif kind == "peer":
         import trimesh
         from trimesh.smoothing import filter_laplacian, laplacian_calculation
@@ -244,14 +265,14 @@ def _compute(kind: str, reader, plan, counts: np.ndarray, indices: np.ndarray): 
                                 faces=tris.reshape(-1, 3), process=False)
         operator = laplacian_calculation(tmesh)
 
-        def compute(pts: np.ndarray, env: np.ndarray) -> np.ndarray:
+        def compute(pts: np.ndarray, env: np.ndarray, t: float) -> np.ndarray:
             tmesh.vertices = np.asarray(pts, dtype=np.float64)
             filter_laplacian(tmesh, lamb=PEER_LAMBDA, iterations=PEER_ITERATIONS,
                              volume_constraint=False, laplacian_operator=operator)
             smooth = np.asarray(tmesh.vertices)
             return pts + env[:, None] * (smooth - pts)  # the envelope, as the product uses it
     else:
-        def compute(pts: np.ndarray, env: np.ndarray) -> np.ndarray:
+        def compute(pts: np.ndarray, env: np.ndarray, t: float) -> np.ndarray:
             return pts
     return compute
 
@@ -294,14 +315,14 @@ def child_loop(kind: str, input_path: str, output: str, frames: str, method: str
             pts, env = reader.read(plan, t)
             b = time.perf_counter()
             if peer is not None and i % 2:  # odd frames: the peer first
-                peer(pts, env)
+                peer(pts, env, t)
                 b2 = time.perf_counter()
                 peer_times.append(b2 - b)
                 b = b2
-            fixed = np.asarray(compute(pts, env), dtype=np.float32)
+            fixed = np.asarray(compute(pts, env, t), dtype=np.float32)
             c = time.perf_counter()
             if peer is not None and not i % 2:  # even frames: the peer second
-                peer(pts, env)
+                peer(pts, env, t)
                 peer_times.append(time.perf_counter() - c)
             c2 = time.perf_counter()
             writer.set_points(plan.path, t, fixed)
@@ -346,7 +367,7 @@ def _scale_loop(input_path: str, other: str, output: str, frames: str, method: s
                 a = time.perf_counter()
                 pts, env = reader.read(plan, t)
                 b = time.perf_counter()
-                fixed = np.asarray(compute(pts, env), dtype=np.float32)
+                fixed = np.asarray(compute(pts, env, t), dtype=np.float32)
                 c = time.perf_counter()
                 writers[side].set_points(plan.path, t, fixed)
                 times[side, i] = (b - a, c - b, time.perf_counter() - c)

@@ -67,7 +67,20 @@ def test_dentfair_rows_go_through_the_temporal_window_on_denoised_cases(bench, t
     assert bench.main(["--cases", "ridge_quad", "ridge_quad_noisy", "--methods", "dentfair",
                        "laplacian", "--temporal-window", "2", "--json", str(out)]) == 0
     clean, noisy = json.loads(out.read_text())["cases"]
-    assert bench.PER_FRAME not in {r["method"] for r in clean["rows"]}  # nothing denoised
+    # Each row is what the library's own windowed path writes (fix_sequence), clean or noisy.
+    from dentfair_usd.core import DentFairer
+    from dentfair_usd.core import cases as case_lib
+    from dentfair_usd.core.options import DentFairOptions
+
+    for got in (clean, noisy):
+        case = case_lib.make_case(got["case"])
+        fairer = DentFairer(case.face_vertex_counts, case.face_vertex_indices, case.n_vertices,
+                            DentFairOptions(mode=case.mode, temporal_window=2))
+        P = fairer.fix_sequence(case.dented, case.envelope)
+        want = bench.quality(P, case.truth, case.dented, case.envelope, case.topology)
+        row = {r["method"]: r for r in got["rows"]}["dentfair"]
+        assert row["normal_residual_ratio"] == pytest.approx(want["normal_residual_ratio"],
+                                                             rel=1e-12)
     rows = {r["method"]: r for r in noisy["rows"]}
     win, per_frame = rows["dentfair"], rows[bench.PER_FRAME]
     assert win["outside_change"] == 0.0

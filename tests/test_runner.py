@@ -470,17 +470,30 @@ def test_temporal_window_averages_the_noisy_fill_and_reports_the_written_correct
 
 def test_temporal_window_leaves_a_clean_mesh_as_each_frame_fixes_it(tmp_path):
     """Nothing is averaged where nothing is denoised and a clean shot's corrections do not
-    pop (a window shorter than 2 K + 1 samples never averages them): the same bytes."""
-    from dentfair_usd.core import cases
+    pop: a chunk's frame is the core's fix of it with the dent's half-width read over the
+    window (the trend of the half-widths of its window and of its context's), bit for bit."""
+    from dentfair_usd.core import DentFairer, cases
+    from dentfair_usd.core.options import DentFairOptions
+    from dentfair_usd.core.temporal import half_width_trends
 
-    src = write_mesh_stage(tmp_path / "neck.usdc", case=cases.make_case("neck_tri"), frames=6)
+    case = cases.make_case("neck_tri")
+    src = write_mesh_stage(tmp_path / "neck.usdc", case=case, frames=7)
     plain = run_fix(FixRequest(input=str(src), output=str(tmp_path / "a.usdc"),
                                overrides={"temporal_window": 0}))
     win = run_fix(FixRequest(input=str(src), output=str(tmp_path / "b.usdc"),
                              frames=[1003.0], overrides={"temporal_window": 2}))
     assert plain.stats[PRIM][2]["n_seeds"] > 0 and plain.stats[PRIM][2]["max_correction"] > 0
-    assert _samples(tmp_path / "b.usdc")[1003.0] == _samples(tmp_path / "a.usdc")[1003.0]
-    assert win.stats[PRIM][0] == plain.stats[PRIM][2]
+    fairer = DentFairer(case.face_vertex_counts, case.face_vertex_indices,
+                        case.topology.n_vertices,
+                        DentFairOptions(mode=case.mode, temporal_window=2))
+    frames = case.dented[:7].astype(np.float32)
+    env = case.envelope.astype(np.float32)
+    # 1003's window is 1001-1005, their windows reach 1001-1007 (a shot's end: 2 K inward).
+    widths = half_width_trends([fairer.half_widths(p, env) for p in frames], 2)
+    assert widths[2][0] is not None and widths[2][0] != fairer.half_widths(frames[2], env)[0]
+    own = fairer.fix(frames[2], env, widths[2]).points.astype(np.float32)
+    assert _samples(tmp_path / "b.usdc")[1003.0] == own.tobytes()
+    assert win.stats[PRIM][0]["n_seeds"] == plain.stats[PRIM][2]["n_seeds"]
 
 
 def test_context_frames_carry_the_window_parts(noisy_stage, tmp_path):

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .fairing import RegionCache, dentfair_frame
+from .fairing import RegionCache, dentfair_frame, frame_half_widths
 from .options import DentFairOptions
 from .smoothing import laplacian_smooth, taubin_smooth
 from .topology import MeshTopology
@@ -114,13 +114,18 @@ class DentFairer:
         self.left_handed = left_handed
         self._regions = RegionCache(self.topology)
 
-    def fix(self, points: np.ndarray, envelope: np.ndarray) -> FrameResult:
+    def fix(self, points: np.ndarray, envelope: np.ndarray,
+            half_widths: tuple[float | None, float | None] = (None, None)) -> FrameResult:
         """Remove dents from one frame.
 
         Parameters
         ----------
         points : (N, 3) float
         envelope : (N,) float in [0, 1]
+        half_widths : (float or None, float or None)
+            The dent's half-width to grow its zone by, on the fix of the input and of a
+            denoised copy, in place of this frame's own reading (None): the temporal window's
+            trend of :meth:`half_widths` (:func:`~dentfair_usd.core.temporal.half_width_trends`).
 
         Returns
         -------
@@ -144,7 +149,8 @@ class DentFairer:
             fixed = taubin_smooth(out, self.topology, e, opt.baseline_iterations)
         else:
             fixed, n_seeds, fill, fill_normals, clean = dentfair_frame(
-                out, e, self.topology, opt, self._regions, left_handed=self.left_handed
+                out, e, self.topology, opt, self._regions, left_handed=self.left_handed,
+                half_widths=half_widths,
             )
             if strength != 1.0:  # the fraction of the converged correction, on the painted rows
                 # (elsewhere x + s (x - x) is not x where x is -0.0)
@@ -180,10 +186,47 @@ class DentFairer:
         -------
         (F, N, 3) float64
         """
-        from .temporal import filter_results
+        from .temporal import filter_results, half_width_trends
 
-        return filter_results([self.fix(p, envelope) for p in frames],
-                              self.options.temporal_window)
+        k = self.options.temporal_window
+        widths = [(None, None)] * len(frames)
+        if self.reads_half_widths(envelope):
+            widths = half_width_trends([self.half_widths(p, envelope) for p in frames], k)
+        return filter_results([self.fix(p, envelope, w) for p, w in zip(frames, widths,
+                                                                         strict=True)], k)
+
+    def reads_half_widths(self, envelope: np.ndarray) -> bool:
+        """Whether a shot's frames are fixed with the dent's half-width read over the
+        temporal window (:meth:`half_widths` first, on every frame of the window): the
+        dentfair method with a window, painted vertices and a strength."""
+        opt = self.options
+        e = validate_envelope(envelope, self.topology.n_vertices)
+        return (opt.method == "dentfair" and opt.temporal_window > 0
+                and bool(np.any(e > 0)) and float(opt.strength) != 0.0)
+
+    def half_widths(self, points: np.ndarray, envelope: np.ndarray
+                    ) -> tuple[float | None, float | None]:
+        """The dent's half-width in rings as :meth:`fix` reads it on this frame, on the fix of
+        the input and on that of a denoised copy (None where the frame takes no such path,
+        finds no dent, or the method is not dentfair): paper steps 1-2 and the ring profile,
+        about a fifth of a frame's cost.
+
+        Parameters
+        ----------
+        points : (N, 3) float
+        envelope : (N,) float in [0, 1]
+
+        Returns
+        -------
+        (float or None, float or None)
+        """
+        n = self.topology.n_vertices
+        p = validate_points(points, n).astype(np.float64)
+        e = validate_envelope(envelope, n)
+        if not self.reads_half_widths(e):
+            return None, None
+        return frame_half_widths(p, e, self.options, self._regions,
+                                 left_handed=self.left_handed)
 
     def windowed(self, envelope: np.ndarray) -> bool:
         """Whether :meth:`fix` gives every frame with this envelope a part for the temporal

@@ -66,6 +66,10 @@ class MeshPlan:
         Authored samples that are not processed but lie in the temporal window of one that is
         (:func:`context_samples`: ``options.temporal_window`` samples on each side, up to
         twice that toward the middle near a shot's end): computed for the window, not written.
+    measure : tuple of float
+        With the dentfair method and a window, the authored samples past those whose dent
+        half-width the window reads for the context's fixes (the context's own context): read,
+        neither fixed nor written (``runner._read_half_widths``).
     normals : str, optional
         The authored normals the writer turns with the fix (``"normals"`` or
         ``"primvars:normals"``, the one that wins); ``None``: none authored, or kept.
@@ -88,6 +92,7 @@ class MeshPlan:
     envelope_varies: bool
     settings_source: dict[str, str] = field(default_factory=dict)
     context: tuple[float, ...] = ()
+    measure: tuple[float, ...] = ()
     normals: str | None = None
     normals_interpolation: str | None = None
     normals_note: str = ""
@@ -474,6 +479,10 @@ def plan_mesh(
         def joins(t: float) -> bool:
             return _same_topology(prim, t, first)
     context = context_samples(list(samples), times, options.temporal_window, joins)
+    measure: tuple[float, ...] = ()
+    if options.method == "dentfair" and options.temporal_window > 0:
+        measure = context_samples(list(samples), [*times, *context], options.temporal_window,
+                                  joins)
     return MeshPlan(
         path=path,
         n_points=n_points,
@@ -484,6 +493,7 @@ def plan_mesh(
         envelope_varies=envelope_varies,
         settings_source=source,
         context=context,
+        measure=measure,
         normals=normals,
         normals_interpolation=normals_interp,
         normals_note=normals_note,

@@ -301,21 +301,26 @@ def test_a_denoised_frame_is_its_seedless_denoising_plus_its_fill():
 
 
 def test_fix_sequence_is_the_per_frame_fix_through_the_temporal_window():
+    """Each frame fixed with the dent's half-width read over the window, then filtered."""
     from dentfair_usd.core import cases
-    from dentfair_usd.core.temporal import filter_results
+    from dentfair_usd.core.temporal import filter_results, half_width_trends
 
     case = cases.baked_noise(cases.make_case("neck_tri_noisy"))
     frames = case.dented[:5]
     fairer = DentFairer(case.face_vertex_counts, case.face_vertex_indices, case.n_vertices,
                         DentFairOptions(mode=case.mode, temporal_window=2))
     got = fairer.fix_sequence(frames, case.envelope)
-    per_frame = [fairer.fix(d, case.envelope) for d in frames]
+    widths = half_width_trends([fairer.half_widths(d, case.envelope) for d in frames], 2)
+    assert all(w[1] is not None for w in widths)  # the denoised fixes read one
+    per_frame = [fairer.fix(d, case.envelope, w) for d, w in zip(frames, widths, strict=True)]
     assert np.array_equal(got, filter_results(per_frame, 2))
+    own = [fairer.fix(d, case.envelope) for d in frames]
+    assert not np.array_equal(got, filter_results(own, 2))
     assert not np.array_equal(got, np.stack([r.points for r in per_frame]))
     off = DentFairer(case.face_vertex_counts, case.face_vertex_indices, case.n_vertices,
                      DentFairOptions(mode=case.mode, temporal_window=0))
     assert np.array_equal(off.fix_sequence(frames, case.envelope),
-                          np.stack([r.points for r in per_frame]))
+                          np.stack([r.points for r in own]))
 
 
 def test_soft_seeds_scale_the_fill_by_their_confidence(monkeypatch):

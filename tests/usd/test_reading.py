@@ -237,8 +237,13 @@ def test_plan_names_the_temporal_window_context_and_stops_it_at_a_topology_chang
     path = write_mesh_stage(tmp_path / "s.usda", frames=6)
     (plan,) = plan_meshes(open_stage(path), frames=[1003.0], overrides={"temporal_window": 2})
     assert plan.times == (1003.0,) and plan.context == (1001.0, 1002.0, 1004.0, 1005.0)
+    # The half-widths the window reads for the context's fixes: the context's own context.
+    assert plan.measure == (1006.0,)  # 1001 is the first sample; 1005's window reaches 1006
     (plan,) = plan_meshes(open_stage(path), frames=[1003.0], overrides={"temporal_window": 0})
-    assert plan.context == ()
+    assert plan.context == () and plan.measure == ()
+    (plan,) = plan_meshes(open_stage(path), frames=[1003.0],
+                          overrides={"temporal_window": 2, "method": "taubin"})
+    assert plan.measure == ()  # the baselines read no half-width
     # The topology changes at 1003 (and stays): the window of 1001-1002 ends before it.
     path = write_mesh_stage(tmp_path / "t.usda", topology_change=True)
     (plan,) = plan_meshes(open_stage(path), frames=[1001.0, 1002.0],

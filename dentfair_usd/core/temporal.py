@@ -22,7 +22,9 @@ at that end and weighted half by a linear fit evaluated at the frame (:func:`end
 which follows a moving dent where a cut triangle lags it. A frame depends only on its
 window's ``2 K + 1`` samples, so a farm chunk also computes the ``K`` samples past each end
 (up to ``2 K`` toward the middle near a shot's end) and writes the same points as one run
-over the whole shot.
+over the whole shot. Before any of that, each frame's fix grows the dent's zone by the
+half-width read over the same window (:func:`half_width_trend` of every sample's reading, a
+first pass), so a chunk reads the half-widths of ``K`` samples more past those.
 
 Everything here is plain arrays: ``(N, 3)`` float points and normals of one mesh, one frame at
 a time.

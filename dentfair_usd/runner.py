@@ -13,8 +13,8 @@ from __future__ import annotations
 import os
 import time
 from collections import deque
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -206,28 +206,31 @@ HalfWidths = tuple[float | None, float | None]
 
 
 def measure_frame(input_path: str, t: float | None, plans: Sequence[Any]
-                  ) -> list[tuple[str, HalfWidths]]:
-    """The dent's half-width of every mesh of ``plans`` at time ``t``
-    (``DentFairer.half_widths``), the first pass of a job with a temporal window; runs in a
-    worker (or in process)."""
+                  ) -> list[tuple[str, Any]]:
+    """The first pass of a job with a temporal window: every mesh of ``plans`` at time ``t``
+    up to its fill (``DentFairer.analyse``: the noise test, steps 1-2 and the dent's
+    half-widths, or None); runs in a worker (or in process)."""
     reader = _reader(input_path)
     out = []
     for plan in plans:
         pts, env = reader.read(plan, t)
-        out.append((plan.path, _fairer(reader, plan).half_widths(pts, env)))
+        out.append((plan.path, _fairer(reader, plan).analyse(pts, env)))
     return out
 
 
 def process_frame(input_path: str, t: float | None, plans: Sequence[Any],
                   context: Sequence[str] = (),
-                  half_widths: dict[str, HalfWidths] | None = None) -> list[FrameOutput]:
+                  first_pass: dict[str, tuple[HalfWidths, Any]] | None = None
+                  ) -> list[FrameOutput]:
     """Fix every mesh of ``plans`` at time ``t``; runs in a worker (or in process).
 
     For the meshes named in ``context``, ``t`` is only a sample of their temporal window:
     their output carries the window's parts and normals, no points, and where the fix would
-    give none (``DentFairer.windowed``) it is not computed at all. ``half_widths`` holds, for
+    give none (``DentFairer.windowed``) it is not computed at all. ``first_pass`` holds, for
     the meshes it names, the dent's half-widths read over the window
-    (:func:`~dentfair_usd.core.temporal.half_width_trends`) that their zone grows by.
+    (:func:`~dentfair_usd.core.temporal.half_width_trend`) that their zone grows by, and this
+    frame's analysis from the first pass (:func:`measure_frame`), which the fix does not
+    repeat.
 
     The stage and each mesh's ``DentFairer`` are cached per process and reused across frames.
     """
@@ -235,15 +238,15 @@ def process_frame(input_path: str, t: float | None, plans: Sequence[Any],
     out = []
     for plan in plans:
         fairer = _fairer(reader, plan)
-        widths = (half_widths or {}).get(plan.path, (None, None))
+        widths, analysis = (first_pass or {}).get(plan.path, ((None, None), None))
         pts, env = reader.read(plan, t)
         rows = np.flatnonzero(env > 0)
         if plan.path in context:
-            res = fairer.fix(pts, env, widths) if fairer.windowed(env) else None
+            res = fairer.fix(pts, env, widths, analysis) if fairer.windowed(env) else None
             out.append(FrameOutput(plan.path, t, None, 0, 0.0, 0.0, 0, rows=rows,
                                    **({} if res is None else _window_parts(res, rows))))
             continue
-        res = fairer.fix(pts, env, widths)
+        res = fairer.fix(pts, env, widths, analysis)
         fixed = res.points.astype(np.float32)
         painted = pts[rows]
         window = {}
@@ -290,8 +293,9 @@ def _fresh_state() -> Iterator[None]:
         _STATE.update(reader=None, fairers={})
 
 
-def _in_process(tasks: list[Task], fn: Callable[..., Any]) -> Iterator[Any]:
-    with _fresh_state():
+def _in_process(tasks: Iterable[Task], fn: Callable[..., Any], fresh: bool = True
+                ) -> Iterator[Any]:
+    with _fresh_state() if fresh else nullcontext():
         for task in tasks:
             yield fn(*task)
 
@@ -393,10 +397,11 @@ class _LocalPool:
         group.sent += 1
         return fut
 
-    def run(self, tasks: list[Task], fn: Callable[..., Any] = process_frame) -> Iterator[Any]:
+    def run(self, tasks: Iterable[Task], fn: Callable[..., Any] = process_frame,
+            fresh: bool = True) -> Iterator[Any]:
         """Results of ``fn(*task)`` for ``tasks`` in order, computed by the children and by
-        this process."""
-        with _fresh_state():
+        this process (with this process's stage and fairers emptied first where ``fresh``)."""
+        with _fresh_state() if fresh else nullcontext():
             yield from _shared(tasks, lambda task: self.submit(fn, *task),
                                lambda task: fn(*task), self.ready,
                                ahead=self.AHEAD, limit=4 * (self.children + 1),
@@ -430,7 +435,7 @@ class _Computed:
         return False
 
 
-def _shared(tasks: list[Task], submit: Callable[[Task], Any], compute: Callable[[Task], Any],
+def _shared(tasks: Iterable[Task], submit: Callable[[Task], Any], compute: Callable[[Task], Any],
             ready: Callable[[], int], ahead: int, limit: int, children: int = 0,
             ) -> Iterator[Any]:
     """Run ``tasks`` on child processes and in this process; yield results in task order.
@@ -477,7 +482,7 @@ def _shared(tasks: list[Task], submit: Callable[[Task], Any], compute: Callable[
             fut.cancel()
 
 
-def _dask(tasks: list[Task], address: str, fn: Callable[..., Any]) -> Iterator[Any]:
+def _dask(tasks: Iterable[Task], address: str, fn: Callable[..., Any]) -> Iterator[Any]:
     from .usd.errors import DentFairInputError
 
     try:
@@ -497,7 +502,7 @@ def _dask(tasks: list[Task], address: str, fn: Callable[..., Any]) -> Iterator[A
         client.close()
 
 
-def _windowed(tasks: list[Task], submit: Callable[[Task], Any],
+def _windowed(tasks: Iterable[Task], submit: Callable[[Task], Any],
               window: int) -> Iterator[list[FrameOutput]]:
     """Keep at most ``window`` tasks in flight; yield results in submission (frame) order, so
     memory holds a bounded number of frames whatever the length of the shot."""
@@ -515,55 +520,87 @@ def _windowed(tasks: list[Task], submit: Callable[[Task], Any],
             fut.cancel()
 
 
-def _executor(tasks: list[Task], pool: _LocalPool | None, scheduler: str | None,
-              fn: Callable[..., Any]) -> Iterator[Any]:
-    """Results of ``fn(*task)`` for ``tasks``, in order."""
+def _executor(tasks: Iterable[Task], pool: _LocalPool | None, scheduler: str | None,
+              fn: Callable[..., Any], fresh: bool = True) -> Iterator[Any]:
+    """Results of ``fn(*task)`` for ``tasks``, in order; ``fresh`` is false for a stream run
+    inside another's (the first pass inside the fixes')."""
     if scheduler:
         return _dask(tasks, scheduler, fn)
     if pool is None:
-        return _in_process(tasks, fn)
-    return pool.run(tasks, fn)
+        return _in_process(tasks, fn, fresh)
+    return pool.run(tasks, fn, fresh)
 
 
-def _read_half_widths(input_path: str, plans: Sequence[Any], pool: _LocalPool | None,
-                      scheduler: str | None) -> dict[float | None, dict[str, HalfWidths]]:
-    """The first pass of a job with a temporal window: every mesh's dent half-width on each
-    sample its fixes' windows hold (``MeshPlan.measure`` past the context), then read over
-    the window at each sample it fixes (:func:`~dentfair_usd.core.temporal.half_width_trends`
-    over the ``K`` samples on each side). A chunk reads the same windows as one run over the
-    shot, so it fixes its frames with the same half-widths.
+def _time_order(t: float | None) -> tuple[bool, float]:
+    """Sort key of time codes: the default time (None) first."""
+    return t is not None, t or 0.0
 
-    Returns
-    -------
-    {time: {mesh path: half-widths}} for the samples fixed (written or context).
+
+def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None, list],
+               times: list[float | None], pool: _LocalPool | None, scheduler: str | None,
+               ) -> Iterator[Task]:
+    """The fix tasks in time order, the first pass streamed ``K`` samples ahead of them.
+
+    With the dentfair method and a temporal window a mesh's zone grows by the dent's
+    half-width read over the window: the first pass analyses every sample the windows hold
+    (:func:`measure_frame` on the fixed samples and ``MeshPlan.measure``, the context's own
+    context), and a fix task is made once its window's samples are analysed, with the
+    Theil-Sen line of their half-widths at its sample
+    (:func:`~dentfair_usd.core.temporal.half_width_trend`) and its own analysis, which it
+    does not repeat. A chunk analyses the same windows as one run over the shot, so it fixes
+    its frames with the same half-widths. At most ``K`` samples' analyses (and the
+    executor's queue) are held at once.
     """
-    from .core.temporal import half_width_trends
+    from .core.temporal import half_width_trend
+
+    def task(t: float | None, first: dict) -> Task:
+        return (input_path, t, tuple(by_time[t]),
+                tuple(p.path for p in by_time[t] if t in p.context), first)
 
     reading = [p for p in plans if p.options.method == "dentfair"
                and p.options.temporal_window > 0]
-    by_time: dict[float | None, list] = {}
+    if not reading:
+        yield from (task(t, {}) for t in times)
+        return
+    on: dict[float | None, list] = {}
     for plan in reading:
         for t in (*plan.times, *plan.context, *plan.measure):
-            by_time.setdefault(t, []).append(plan)
-    times = sorted(by_time, key=lambda t: (t is not None, t or 0.0))
-    measured: dict[str, dict[float | None, HalfWidths]] = {p.path: {} for p in reading}
-    tasks: list[Task] = [(input_path, t, tuple(by_time[t])) for t in times]
-    for t, outputs in zip(times, _executor(tasks, pool, scheduler, measure_frame), strict=True):
-        for path, widths in outputs:
-            measured[path][t] = widths
-    out: dict[float | None, dict[str, HalfWidths]] = {}
-    for plan in reading:
-        seen = measured[plan.path]
-        samples = sorted(seen, key=lambda t: (t is not None, t or 0.0))
-        trends = half_width_trends([seen[t] for t in samples], plan.options.temporal_window)
-        fixed = {*plan.times, *plan.context}
-        for t, widths in zip(samples, trends, strict=True):
-            if t in fixed:
-                out.setdefault(t, {})[plan.path] = widths
-    return out
+            on.setdefault(t, []).append(plan)
+    first_times = sorted(on, key=_time_order)
+    samples = {p.path: sorted({*p.times, *p.context, *p.measure}, key=_time_order)
+               for p in reading}
+    where = {path: {t: i for i, t in enumerate(ts)} for path, ts in samples.items()}
+    done: dict[float | None, int] = {t: i for i, t in enumerate(first_times)}
+    stream = zip(first_times, _executor([(input_path, t, tuple(on[t])) for t in first_times],
+                                        pool, scheduler, measure_frame, fresh=False),
+                 strict=True)
+    measured = -1  # the index in first_times analysed up to
+    widths: dict[str, dict[float | None, HalfWidths]] = {p.path: {} for p in reading}
+    kept: dict[tuple[str, float | None], Any] = {}
+    fixed = {(p.path, t) for p in reading for t in (*p.times, *p.context)}
+    for t in times:
+        mine = [p for p in by_time[t] if p.path in widths]
+        need = done.get(t, -1)
+        for plan in mine:
+            ts, i, k = samples[plan.path], where[plan.path][t], plan.options.temporal_window
+            need = max(need, done[ts[min(i + k, len(ts) - 1)]])
+        while measured < need:
+            at, outputs = next(stream)
+            measured = done[at]
+            for path, analysis in outputs:
+                widths[path][at] = (None, None) if analysis is None else analysis.half_widths
+                if (path, at) in fixed:
+                    kept[path, at] = analysis
+        first = {}
+        for plan in mine:
+            ts, i, k = samples[plan.path], where[plan.path][t], plan.options.temporal_window
+            lo, hi = max(0, i - k), min(len(ts), i + k + 1)
+            window = [widths[plan.path][ts[j]] for j in range(lo, hi)]
+            trend = tuple(half_width_trend([w[e] for w in window], range(lo - i, hi - i))
+                          for e in (0, 1))
+            first[plan.path] = (trend, kept.pop((plan.path, t), None))
+        yield task(t, first)
 
-
-# --- jobs -------------------------------------------------------------------------------------
 
 def _settings_record(plans) -> dict[str, dict[str, Any]]:
     return {p.path: p.options.as_dict() for p in plans}
@@ -629,15 +666,10 @@ def _fix(req: FixRequest, pool: _LocalPool | None, progress: ProgressFn | None,
     for plan in plans:
         for t in (*plan.times, *plan.context):
             by_time.setdefault(t, []).append(plan)
-    times = sorted(by_time, key=lambda t: (t is not None, t or 0.0))
+    times = sorted(by_time, key=_time_order)
     if pool is not None:
         pool.fit(len(times))
-    widths = _read_half_widths(input_path, plans, pool, req.scheduler)
-    tasks: list[Task] = [
-        (input_path, t, tuple(by_time[t]),
-         tuple(p.path for p in by_time[t] if t in p.context), widths.get(t, {}))
-        for t in times
-    ]
+    tasks = _fix_tasks(input_path, plans, by_time, times, pool, req.scheduler)
     stats: dict[str, list[dict[str, Any]]] = {p.path: [] for p in plans}
     settings = _settings_record(plans)
     written = [t for t in times if any(t in p.times for p in by_time[t])]  # in that order
@@ -660,7 +692,7 @@ def _fix(req: FixRequest, pool: _LocalPool | None, progress: ProgressFn | None,
                         "rms_correction": w.rms_correction, "moved": w.moved,
                     })
             if progress:
-                progress(done, len(tasks))
+                progress(done, len(times))
         normals = {p.path: p.normals_note for p in plans if p.normals_note}
         writer.commit(_layer_record(input_path, all_times, settings, stats, normals))
     if composed:

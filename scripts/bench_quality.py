@@ -107,10 +107,11 @@ def core_runner(case: case_lib.DentCase, method: str) -> Runner:
     if not np.array_equal(first, fairer.fix(case.dented[0], case.envelope).points):
         raise RuntimeError("DentFairer.fix and remove_dents disagree on frame 0")
 
-    def run(d: np.ndarray, half_widths: tuple = (None, None)) -> FrameResult:
-        return fairer.fix(d, case.envelope, half_widths)
+    def run(d: np.ndarray, half_widths: tuple = (None, None), analysis: object = None
+            ) -> FrameResult:
+        return fairer.fix(d, case.envelope, half_widths, analysis)
 
-    run.half_widths = lambda d: fairer.half_widths(d, case.envelope)  # type: ignore[attr-defined]
+    run.analyse = lambda d: fairer.analyse(d, case.envelope)  # type: ignore[attr-defined]
     return run
 
 
@@ -210,14 +211,16 @@ def bench_case(case: case_lib.DentCase, methods: list[str], window: int | None =
             row["setup_ms"] = 1e3 * (time.perf_counter() - t0)
             out, elapsed = [], 0.0
             windowed = method == "dentfair" and window > 0
-            widths = [(None, None)] * len(D)
+            widths, analyses = [(None, None)] * len(D), [None] * len(D)
             if windowed:  # the first pass: the dent's half-width read over the window
                 t0 = time.perf_counter()
-                widths = half_width_trends([run.half_widths(d) for d in D], window)
+                analyses = [run.analyse(d) for d in D]
+                widths = half_width_trends([(None, None) if a is None else a.half_widths
+                                            for a in analyses], window)
                 elapsed += time.perf_counter() - t0
-            for d, w in zip(D, widths, strict=True):
+            for d, w, a in zip(D, widths, analyses, strict=True):
                 t0 = time.perf_counter()
-                out.append(run(d, w) if windowed else run(d))
+                out.append(run(d, w, a) if windowed else run(d))
                 elapsed += time.perf_counter() - t0
             results = out if out and isinstance(out[0], FrameResult) else None
             if results is not None:

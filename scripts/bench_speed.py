@@ -227,9 +227,9 @@ def _compute(kind: str, reader, plan, counts: np.ndarray, indices: np.ndarray): 
     ``product``.
 
     The product's is what ``dentfair fix`` computes for the frame: with a temporal window, the
-    dent's half-width of the sample ``K`` ahead (read from the stage again, as the job's first
-    pass does), then the frame's fix with the half-width read over its window; the first call
-    also reads the first ``K`` samples' half-widths.
+    first pass on the sample ``K`` ahead (read from the stage again, as the job's first pass
+    does: ``DentFairer.analyse``), then the frame's fix with the half-width read over its
+    window and its own analysis; the first call also analyses the first ``K`` samples.
     """
     if kind == "product":
         from dentfair_usd.core import DentFairer
@@ -241,7 +241,8 @@ def _compute(kind: str, reader, plan, counts: np.ndarray, indices: np.ndarray): 
         reads = plan.options.method == "dentfair" and k > 0
         samples = sorted({*plan.times, *plan.context, *plan.measure})
         where = {t: i for i, t in enumerate(samples)}
-        measured: list = []
+        measured: list = []  # every analysed sample's half-widths
+        analyses: dict = {}  # the analyses of samples not fixed yet
 
         def compute(pts: np.ndarray, env: np.ndarray, t: float) -> np.ndarray:
             if not reads:
@@ -249,10 +250,12 @@ def _compute(kind: str, reader, plan, counts: np.ndarray, indices: np.ndarray): 
             i = where[t]
             while len(measured) < min(i + k + 1, len(samples)):
                 p, e = reader.read(plan, samples[len(measured)])
-                measured.append(fairer.half_widths(p, e))
+                a = fairer.analyse(p, e)
+                analyses[len(measured)] = a
+                measured.append((None, None) if a is None else a.half_widths)
             lo = max(0, i - k)
             widths = half_width_trends(measured[lo:i + k + 1], k)[i - lo]
-            return fairer.fix(pts, env, widths).points
+            return fairer.fix(pts, env, widths, analyses.pop(i)).points
     elif kind == "peer":
         import trimesh
         from trimesh.smoothing import filter_laplacian, laplacian_calculation

@@ -73,6 +73,9 @@ __all__ = [
     "rim_share",
     "dentfair_frame",
     "frame_half_widths",
+    "frame_analysis",
+    "FrameAnalysis",
+    "PathState",
     "guidance_rings",
 ]
 
@@ -1595,6 +1598,7 @@ def dentfair_frame(
     *,
     left_handed: bool = False,
     half_widths: tuple[float | None, float | None] = (None, None),
+    analysis: FrameAnalysis | None = None,
 ) -> tuple[np.ndarray, int, np.ndarray | None, np.ndarray | None, bool]:
     """Remove dents from one frame with the seed's method (paper steps 1-7).
 
@@ -1610,6 +1614,9 @@ def dentfair_frame(
         The dent's half-width in rings to grow the zone by (:func:`dent_zone`) on the fix of
         the input and on that of a denoised copy, in place of the frame's own reading; None:
         the frame's own. :func:`frame_half_widths` reads them.
+    analysis : FrameAnalysis, optional
+        :func:`frame_analysis` of the same points and envelope: its noise test and steps 1-2
+        are taken instead of computed again.
 
     Returns
     -------
@@ -1640,14 +1647,19 @@ def dentfair_frame(
     ``w``.
     """
     region = regions.get(envelope > 0)
-    p = np.asarray(points, dtype=np.float64)[region.vertices]
-    normals = vertex_normals(p, region.topology, left_handed=left_handed)
-    w, light = _noise_state(p, region.topology, normals, region.n_region, options)
+    if analysis is None:
+        p = np.asarray(points, dtype=np.float64)[region.vertices]
+        normals = vertex_normals(p, region.topology, left_handed=left_handed)
+        w, light = _noise_state(p, region.topology, normals, region.n_region, options)
+        states: tuple[PathState | None, PathState | None] = (None, None)
+    else:
+        normals, (w, light) = analysis.normals, analysis.noise
+        states = (analysis.clean, analysis.noisy)
     if w == 1.0:
         return (*_fix_frame(points, envelope, options, regions, left_handed, True, normals,
-                            half_widths[1]), False)
+                            half_widths[1], states[1]), False)
     clean = _fix_frame(points, envelope, options, regions, left_handed, False, normals,
-                       half_widths[0])
+                       half_widths[0], states[0])
     rows = region.vertices[:region.n_region]
     fill_normals = None  # only a temporal window turns parts along them
     if light or options.temporal_window > 0:
@@ -1662,7 +1674,7 @@ def dentfair_frame(
     if w == 0.0:
         return clean[0], clean[1], fill, fill_normals, False
     noisy = _fix_frame(points, envelope, options, regions, left_handed, True, normals,
-                       half_widths[1])
+                       half_widths[1], states[1])
     if noisy[2] is not None:
         fill += w * noisy[2]
     fixed = clean[0]  # blended on the painted rows only: elsewhere both are the input, and
@@ -1698,12 +1710,51 @@ class _Seeded(NamedTuple):
     """the fill's scale (below 1 for the soft seeds of a denoised frame)"""
 
 
+class PathState(NamedTuple):
+    """Steps 1-2 of one fix of a frame (on the input or on a denoised copy), as
+    :func:`frame_analysis` keeps them for the fix: region-local arrays, picklable."""
+
+    p: np.ndarray | None
+    """(M, 3) float64 the denoised copy; None on the input's path (the input's points)"""
+    normals: np.ndarray | None
+    """(M, 3) its unit vertex normals; None on the input's path (the input's)"""
+    slide: np.ndarray | None
+    """(M, 3) the tangential part of the denoising; None on the input's path (zero)"""
+    k_surface: np.ndarray
+    """(n_region,) fast curvature"""
+    k: np.ndarray
+    """(n_region,) its excess over the surface's own"""
+    h: float
+    """median edge length"""
+    seeds: np.ndarray
+    kind: np.ndarray
+    confidence: float
+
+
+class FrameAnalysis(NamedTuple):
+    """What a frame's fix computes before its fill (:func:`frame_analysis`): the noise test,
+    steps 1-2 of each fix the frame takes, and the dent's half-width each reads. Handed back
+    to :func:`dentfair_frame` with the same points and envelope, it is not computed again."""
+
+    normals: np.ndarray
+    """(M, 3) float64 unit vertex normals of the input on the region's local vertices"""
+    noise: tuple[float, bool]
+    """:func:`noise_state`'s weight of the denoised fix and whether light noise was measured"""
+    clean: PathState | None
+    """the fix of the input, None where the frame does not take it"""
+    noisy: PathState | None
+    """the fix of a denoised copy, None where the frame does not take it"""
+    half_widths: tuple[float | None, float | None]
+    """the dent's half-width in rings each reads (:func:`zone_half_width`), None where that
+    fix is not taken, finds no seeds or grows no zone"""
+
+
 def _seed_frame(
     points: np.ndarray, envelope: np.ndarray, options: DentFairOptions, regions: RegionCache,
-    left_handed: bool, denoised: bool, normals: np.ndarray,
+    left_handed: bool, denoised: bool, normals: np.ndarray, state: PathState | None = None,
 ) -> _Seeded:
     """Steps 1-2 of :func:`_fix_frame`: the region (denoised if asked), its fast curvature
-    and the seeds on the valley (or ridge)."""
+    and the seeds on the valley (or ridge); taken from ``state`` where it holds them."""
     out = np.array(points, dtype=np.float64)
     region = regions.get(envelope > 0)
     sub = region.topology
@@ -1712,6 +1763,11 @@ def _seed_frame(
     e = envelope[region.vertices]
     p = p_in
     slide = np.zeros_like(p_in)  # the tangential part of the denoising, added to the result
+    if state is not None:
+        return _Seeded(out, region, p_in, e, p if state.p is None else state.p,
+                       normals if state.normals is None else state.normals,
+                       slide if state.slide is None else state.slide, state.k_surface,
+                       state.k, state.h, state.seeds, state.kind, state.confidence)
     if denoised:
         # Scanner-like noise hides the valley and makes every curvature estimate random: work
         # on a denoised copy of the painted region (the envelope still scales the result).
@@ -1755,21 +1811,54 @@ def _zone_curvature(seeded: _Seeded, options: DentFairOptions, denoised: bool
     return ks, sign, float(np.std(seeded.k_surface - seeded.k))
 
 
-def _frame_half_width(
-    points: np.ndarray, envelope: np.ndarray, options: DentFairOptions, regions: RegionCache,
-    left_handed: bool, denoised: bool, normals: np.ndarray,
-) -> float | None:
-    """The dent's half-width :func:`_fix_frame` would grow its zone by (:func:`zone_half_width`),
-    from steps 1-2 alone; None without seeds or a zone to grow."""
-    seeded = _seed_frame(points, envelope, options, regions, left_handed, denoised, normals)
+def _path_state(seeded: _Seeded, options: DentFairOptions, denoised: bool
+                ) -> tuple[PathState, float | None]:
+    """``seeded`` as kept for the fix, and the dent's half-width it reads (None without seeds
+    or a zone to grow)."""
+    state = PathState(seeded.p if denoised else None, seeded.normals if denoised else None,
+                      seeded.slide if denoised else None, seeded.k_surface, seeded.k, seeded.h,
+                      seeded.seeds, seeded.kind, seeded.confidence)
     if seeded.seeds.size == 0 or options.zone_width <= 0:
-        return None
+        return state, None
     region = seeded.region
     sub, nr = region.topology, region.n_region
     ring = front_rings(sub.umbrella_rows, sub.umbrella_indices, region.vertices.size,
                        seeded.seeds)
     ks, sign, spread = _zone_curvature(seeded, options, denoised)
-    return zone_half_width(ring[:nr], ks, region.region_adjacency, seeded.seeds, sign, spread)
+    return state, zone_half_width(ring[:nr], ks, region.region_adjacency, seeded.seeds, sign,
+                                  spread)
+
+
+def frame_analysis(
+    points: np.ndarray,
+    envelope: np.ndarray,
+    options: DentFairOptions,
+    regions: RegionCache,
+    *,
+    left_handed: bool = False,
+) -> FrameAnalysis:
+    """What :func:`dentfair_frame` computes on this frame before any fill: the noise test,
+    paper steps 1-2 of the fix of the input and of a denoised copy (each where the frame takes
+    it), and the dent's half-width in rings each reads off its ring profile.
+
+    Parameters are :func:`dentfair_frame`'s.
+
+    Returns
+    -------
+    FrameAnalysis
+    """
+    region = regions.get(envelope > 0)
+    p = np.asarray(points, dtype=np.float64)[region.vertices]
+    normals = vertex_normals(p, region.topology, left_handed=left_handed)
+    w, light = _noise_state(p, region.topology, normals, region.n_region, options)
+    args = (points, envelope, options, regions, left_handed)
+    clean = noisy = None
+    widths: list[float | None] = [None, None]
+    if w < 1.0:
+        clean, widths[0] = _path_state(_seed_frame(*args, False, normals), options, False)
+    if w == 1.0 or (light and w > 0.0):
+        noisy, widths[1] = _path_state(_seed_frame(*args, True, normals), options, True)
+    return FrameAnalysis(normals, (w, light), clean, noisy, (widths[0], widths[1]))
 
 
 def frame_half_widths(
@@ -1781,36 +1870,23 @@ def frame_half_widths(
     left_handed: bool = False,
 ) -> tuple[float | None, float | None]:
     """The dent's half-width in rings as :func:`dentfair_frame` reads it on this frame, on
-    the fix of the input and on that of a denoised copy (each None where the frame does not
-    take that path, finds no seeds or grows no zone): paper steps 1-2 and the ring profile,
-    without the fill.
-
-    Parameters are :func:`dentfair_frame`'s.
-
-    Returns
-    -------
-    (float or None, float or None)
+    the fix of the input and on that of a denoised copy (``frame_analysis(...).half_widths``).
     """
-    region = regions.get(envelope > 0)
-    p = np.asarray(points, dtype=np.float64)[region.vertices]
-    normals = vertex_normals(p, region.topology, left_handed=left_handed)
-    w, light = _noise_state(p, region.topology, normals, region.n_region, options)
-    args = (points, envelope, options, regions, left_handed)
-    clean = None if w == 1.0 else _frame_half_width(*args, False, normals)
-    noisy = (_frame_half_width(*args, True, normals) if w == 1.0 or (light and w > 0.0)
-             else None)
-    return clean, noisy
+    return frame_analysis(points, envelope, options, regions,
+                          left_handed=left_handed).half_widths
 
 
 def _fix_frame(
     points: np.ndarray, envelope: np.ndarray, options: DentFairOptions, regions: RegionCache,
     left_handed: bool, denoised: bool, normals: np.ndarray, half_width: float | None = None,
+    state: PathState | None = None,
 ) -> tuple[np.ndarray, int, np.ndarray | None, np.ndarray | None]:
     """:func:`dentfair_frame` on the input (``denoised`` False) or on a denoised copy;
     ``normals`` are the region's unit vertex normals of ``points``; ``half_width`` is
-    :func:`dent_zone`'s."""
+    :func:`dent_zone`'s; ``state`` holds steps 1-2 where :func:`frame_analysis` computed them."""
     input_normals = normals
-    seeded = _seed_frame(points, envelope, options, regions, left_handed, denoised, normals)
+    seeded = _seed_frame(points, envelope, options, regions, left_handed, denoised, normals,
+                         state)
     out, region, p_in, e, p, normals, slide, k_surface, k, h, seeds, kind, confidence = seeded
     sub = region.topology
     nr, m = region.n_region, region.vertices.size

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .fairing import RegionCache, dentfair_frame, frame_half_widths
+from .fairing import FrameAnalysis, RegionCache, dentfair_frame, frame_analysis
 from .options import DentFairOptions
 from .smoothing import laplacian_smooth, taubin_smooth
 from .topology import MeshTopology
@@ -115,7 +115,8 @@ class DentFairer:
         self._regions = RegionCache(self.topology)
 
     def fix(self, points: np.ndarray, envelope: np.ndarray,
-            half_widths: tuple[float | None, float | None] = (None, None)) -> FrameResult:
+            half_widths: tuple[float | None, float | None] = (None, None),
+            analysis: FrameAnalysis | None = None) -> FrameResult:
         """Remove dents from one frame.
 
         Parameters
@@ -126,6 +127,8 @@ class DentFairer:
             The dent's half-width to grow its zone by, on the fix of the input and of a
             denoised copy, in place of this frame's own reading (None): the temporal window's
             trend of :meth:`half_widths` (:func:`~dentfair_usd.core.temporal.half_width_trends`).
+        analysis : FrameAnalysis, optional
+            :meth:`analyse` of the same points and envelope, whose steps it does not repeat.
 
         Returns
         -------
@@ -150,7 +153,7 @@ class DentFairer:
         else:
             fixed, n_seeds, fill, fill_normals, clean = dentfair_frame(
                 out, e, self.topology, opt, self._regions, left_handed=self.left_handed,
-                half_widths=half_widths,
+                half_widths=half_widths, analysis=analysis,
             )
             if strength != 1.0:  # the fraction of the converged correction, on the painted rows
                 # (elsewhere x + s (x - x) is not x where x is -0.0)
@@ -189,11 +192,12 @@ class DentFairer:
         from .temporal import filter_results, half_width_trends
 
         k = self.options.temporal_window
-        widths = [(None, None)] * len(frames)
-        if self.reads_half_widths(envelope):
-            widths = half_width_trends([self.half_widths(p, envelope) for p in frames], k)
-        return filter_results([self.fix(p, envelope, w) for p, w in zip(frames, widths,
-                                                                         strict=True)], k)
+        if not self.reads_half_widths(envelope):
+            return filter_results([self.fix(p, envelope) for p in frames], k)
+        analyses = [self.analyse(p, envelope) for p in frames]
+        widths = half_width_trends([a.half_widths for a in analyses], k)
+        return filter_results([self.fix(p, envelope, w, a)
+                               for p, w, a in zip(frames, widths, analyses, strict=True)], k)
 
     def reads_half_widths(self, envelope: np.ndarray) -> bool:
         """Whether a shot's frames are fixed with the dent's half-width read over the
@@ -220,13 +224,30 @@ class DentFairer:
         -------
         (float or None, float or None)
         """
+        a = self.analyse(points, envelope)
+        return (None, None) if a is None else a.half_widths
+
+    def analyse(self, points: np.ndarray, envelope: np.ndarray) -> FrameAnalysis | None:
+        """What :meth:`fix` computes on this frame before the fill
+        (:func:`~dentfair_usd.core.fairing.frame_analysis`: the noise test, steps 1-2 and the
+        half-widths), to hand back to :meth:`fix` with the same points and envelope; None
+        where :meth:`reads_half_widths` is false.
+
+        Parameters
+        ----------
+        points : (N, 3) float
+        envelope : (N,) float in [0, 1]
+
+        Returns
+        -------
+        FrameAnalysis or None
+        """
         n = self.topology.n_vertices
         p = validate_points(points, n).astype(np.float64)
         e = validate_envelope(envelope, n)
         if not self.reads_half_widths(e):
-            return None, None
-        return frame_half_widths(p, e, self.options, self._regions,
-                                 left_handed=self.left_handed)
+            return None
+        return frame_analysis(p, e, self.options, self._regions, left_handed=self.left_handed)
 
     def windowed(self, envelope: np.ndarray) -> bool:
         """Whether :meth:`fix` gives every frame with this envelope a part for the temporal

@@ -385,6 +385,15 @@ def test_frame_half_widths_read_what_the_fix_grows_its_zone_by(neck, monkeypatch
     assert (widths[1] is not None) == (w == 1.0 or (light and w > 0.0))
     own = fairer.fix(points, neck.envelope)
     assert np.array_equal(fairer.fix(points, neck.envelope, widths).points, own.points)
+    # The analysis handed back is the fix's own steps 1-2: the same bits, and picklable.
+    import pickle
+
+    analysis = pickle.loads(pickle.dumps(fairer.analyse(points, neck.envelope)))
+    assert analysis.half_widths == widths
+    reused = fairer.fix(points, neck.envelope, widths, analysis)
+    assert np.array_equal(reused.points, own.points)
+    assert (reused.fill is None) == (own.fill is None)
+    assert reused.fill is None or np.array_equal(reused.fill, own.fill)
     moved = tuple(None if v is None else 1.3 * v for v in widths)
     assert not np.array_equal(fairer.fix(points, neck.envelope, moved).points, own.points)
 

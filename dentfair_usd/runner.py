@@ -548,8 +548,9 @@ def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None
     Theil-Sen line of their half-widths at its sample
     (:func:`~dentfair_usd.core.temporal.half_width_trend`) and its own analysis, which it
     does not repeat. A chunk analyses the same windows as one run over the shot, so it fixes
-    its frames with the same half-widths. At most ``K`` samples' analyses (and the
-    executor's queue) are held at once.
+    its frames with the same half-widths. The analyses of about ``K`` samples (and of the
+    first pass's queue) are held at once; the half-widths, two floats a sample, of the whole
+    run.
     """
     from .core.temporal import half_width_trend
 
@@ -570,7 +571,7 @@ def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None
     samples = {p.path: sorted({*p.times, *p.context, *p.measure}, key=_time_order)
                for p in reading}
     where = {path: {t: i for i, t in enumerate(ts)} for path, ts in samples.items()}
-    done: dict[float | None, int] = {t: i for i, t in enumerate(first_times)}
+    index = {t: i for i, t in enumerate(first_times)}
     stream = zip(first_times, _executor([(input_path, t, tuple(on[t])) for t in first_times],
                                         pool, scheduler, measure_frame, fresh=False),
                  strict=True)
@@ -580,13 +581,13 @@ def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None
     fixed = {(p.path, t) for p in reading for t in (*p.times, *p.context)}
     for t in times:
         mine = [p for p in by_time[t] if p.path in widths]
-        need = done.get(t, -1)
+        need = index.get(t, -1)
         for plan in mine:
             ts, i, k = samples[plan.path], where[plan.path][t], plan.options.temporal_window
-            need = max(need, done[ts[min(i + k, len(ts) - 1)]])
+            need = max(need, index[ts[min(i + k, len(ts) - 1)]])
         while measured < need:
             at, outputs = next(stream)
-            measured = done[at]
+            measured = index[at]
             for path, analysis in outputs:
                 widths[path][at] = (None, None) if analysis is None else analysis.half_widths
                 if (path, at) in fixed:
@@ -601,6 +602,8 @@ def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None
             first[plan.path] = (trend, kept.pop((plan.path, t), None))
         yield task(t, first)
 
+
+# --- jobs -------------------------------------------------------------------------------------
 
 def _settings_record(plans) -> dict[str, dict[str, Any]]:
     return {p.path: p.options.as_dict() for p in plans}

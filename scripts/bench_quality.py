@@ -27,7 +27,7 @@ every selected noisy case again with frame 0's noise carried by the surface to e
 changes over time are then the dent's alone, and the jitter ratio is measured against them.
 The ``dentfair`` rows go through its temporal window (``--temporal-window K``, default the
 option's) as ``dentfair fix`` writes them: each frame fixed with the dent's half-width read
-over the window (``DentFairer.half_widths``, ``core.temporal.half_width_trends``), then
+over the window (``DentFairer.analyse``, ``core.temporal.half_width_trends``), then
 averaged where its region was denoised or its clean corrections pop
 (``core.temporal.filter_results``); where that changed anything a ``dentfair per frame`` row
 shows each frame fixed on its own;

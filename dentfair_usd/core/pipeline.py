@@ -212,8 +212,7 @@ class DentFairer:
                     ) -> tuple[float | None, float | None]:
         """The dent's half-width in rings as :meth:`fix` reads it on this frame, on the fix of
         the input and on that of a denoised copy (None where the frame takes no such path,
-        finds no dent, or the method is not dentfair): paper steps 1-2 and the ring profile,
-        about a fifth of a frame's cost.
+        finds no dent, or the method is not dentfair): ``analyse(points, envelope).half_widths``.
 
         Parameters
         ----------

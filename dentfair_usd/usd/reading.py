@@ -69,7 +69,7 @@ class MeshPlan:
     measure : tuple of float
         With the dentfair method and a window, the authored samples past those whose dent
         half-width the window reads for the context's fixes (the context's own context): read,
-        neither fixed nor written (``runner._read_half_widths``).
+        neither fixed nor written (``runner._fix_tasks``).
     normals : str, optional
         The authored normals the writer turns with the fix (``"normals"`` or
         ``"primvars:normals"``, the one that wins); ``None``: none authored, or kept.

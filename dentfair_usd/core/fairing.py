@@ -1682,6 +1682,30 @@ def dentfair_frame(
     return fixed, (noisy if w >= 0.5 else clean)[1], fill, fill_normals, False
 
 
+class PathState(NamedTuple):
+    """Steps 1-2 of one fix of a frame (on the input or on a denoised copy), as
+    :func:`frame_analysis` keeps them for the fix: region-local arrays, picklable."""
+
+    p: np.ndarray | None
+    """(M, 3) float64 the denoised copy; None on the input's path (the input's points)"""
+    normals: np.ndarray | None
+    """(M, 3) its unit vertex normals; None on the input's path (the input's)"""
+    slide: np.ndarray | None
+    """(M, 3) the tangential part of the denoising; None on the input's path (zero)"""
+    k_surface: np.ndarray
+    """(n_region,) fast curvature"""
+    k: np.ndarray
+    """(n_region,) its excess over the surface's own (:func:`curvature_excess`)"""
+    h: float
+    """median edge length"""
+    seeds: np.ndarray
+    """(S,) the valley's (or ridge's) seeds"""
+    kind: np.ndarray
+    """(S,) +1 valley, -1 ridge"""
+    confidence: float
+    """the fill's scale (below 1 for the soft seeds of a denoised frame)"""
+
+
 class _Seeded(NamedTuple):
     """Steps 1-2 of one frame's fix (:func:`_seed_frame`), on the region's local vertices."""
 
@@ -1698,37 +1722,8 @@ class _Seeded(NamedTuple):
     """(M, 3) unit vertex normals of ``p``"""
     slide: np.ndarray
     """(M, 3) the tangential part of the denoising (zero on the input)"""
-    k_surface: np.ndarray
-    """(n_region,) fast curvature"""
-    k: np.ndarray
-    """(n_region,) its excess over the surface's own (:func:`curvature_excess`)"""
-    h: float
-    """median edge length"""
-    seeds: np.ndarray
-    kind: np.ndarray
-    confidence: float
-    """the fill's scale (below 1 for the soft seeds of a denoised frame)"""
-
-
-class PathState(NamedTuple):
-    """Steps 1-2 of one fix of a frame (on the input or on a denoised copy), as
-    :func:`frame_analysis` keeps them for the fix: region-local arrays, picklable."""
-
-    p: np.ndarray | None
-    """(M, 3) float64 the denoised copy; None on the input's path (the input's points)"""
-    normals: np.ndarray | None
-    """(M, 3) its unit vertex normals; None on the input's path (the input's)"""
-    slide: np.ndarray | None
-    """(M, 3) the tangential part of the denoising; None on the input's path (zero)"""
-    k_surface: np.ndarray
-    """(n_region,) fast curvature"""
-    k: np.ndarray
-    """(n_region,) its excess over the surface's own"""
-    h: float
-    """median edge length"""
-    seeds: np.ndarray
-    kind: np.ndarray
-    confidence: float
+    found: PathState
+    """the curvature and seeds, as :func:`frame_analysis` keeps them"""
 
 
 class FrameAnalysis(NamedTuple):
@@ -1766,8 +1761,7 @@ def _seed_frame(
     if state is not None:
         return _Seeded(out, region, p_in, e, p if state.p is None else state.p,
                        normals if state.normals is None else state.normals,
-                       slide if state.slide is None else state.slide, state.k_surface,
-                       state.k, state.h, state.seeds, state.kind, state.confidence)
+                       slide if state.slide is None else state.slide, state)
     if denoised:
         # Scanner-like noise hides the valley and makes every curvature estimate random: work
         # on a denoised copy of the painted region (the envelope still scales the result).
@@ -1797,36 +1791,35 @@ def _seed_frame(
                                    **{**seed_kwargs, "min_component": NOISY_SOFT_COMPONENT})
         confidence = seed_confidence(seeds, region.region_adjacency, NOISY_SOFT_COMPONENT,
                                      NOISY_MIN_COMPONENT)
-    return _Seeded(out, region, p_in, e, p, normals, slide, k_surface, k, h, seeds, kind,
-                   confidence)
+    found = PathState(p if denoised else None, normals if denoised else None,
+                      slide if denoised else None, k_surface, k, h, seeds, kind, confidence)
+    return _Seeded(out, region, p_in, e, p, normals, slide, found)
 
 
 def _zone_curvature(seeded: _Seeded, options: DentFairOptions, denoised: bool
                     ) -> tuple[np.ndarray, int, float]:
     """What :func:`dent_zone` reads besides the rings: the smoothed curvature excess, the
     valley's sign (+1) or the ridge's (-1), and the spread of the surface's own curvature."""
-    ks = graph_average(seeded.k, seeded.region.graph,
+    found = seeded.found
+    ks = graph_average(found.k, seeded.region.graph,
                        options.curvature_smoothing + (NOISY_ZONE_SMOOTHING if denoised else 0))
-    sign = 1 if seeded.kind[0] > 0 else -1
-    return ks, sign, float(np.std(seeded.k_surface - seeded.k))
+    sign = 1 if found.kind[0] > 0 else -1
+    return ks, sign, float(np.std(found.k_surface - found.k))
 
 
 def _path_state(seeded: _Seeded, options: DentFairOptions, denoised: bool
                 ) -> tuple[PathState, float | None]:
     """``seeded`` as kept for the fix, and the dent's half-width it reads (None without seeds
     or a zone to grow)."""
-    state = PathState(seeded.p if denoised else None, seeded.normals if denoised else None,
-                      seeded.slide if denoised else None, seeded.k_surface, seeded.k, seeded.h,
-                      seeded.seeds, seeded.kind, seeded.confidence)
-    if seeded.seeds.size == 0 or options.zone_width <= 0:
-        return state, None
+    seeds = seeded.found.seeds
+    if seeds.size == 0 or options.zone_width <= 0:
+        return seeded.found, None
     region = seeded.region
     sub, nr = region.topology, region.n_region
-    ring = front_rings(sub.umbrella_rows, sub.umbrella_indices, region.vertices.size,
-                       seeded.seeds)
+    ring = front_rings(sub.umbrella_rows, sub.umbrella_indices, region.vertices.size, seeds)
     ks, sign, spread = _zone_curvature(seeded, options, denoised)
-    return state, zone_half_width(ring[:nr], ks, region.region_adjacency, seeded.seeds, sign,
-                                  spread)
+    return seeded.found, zone_half_width(ring[:nr], ks, region.region_adjacency, seeds, sign,
+                                         spread)
 
 
 def frame_analysis(
@@ -1887,7 +1880,8 @@ def _fix_frame(
     input_normals = normals
     seeded = _seed_frame(points, envelope, options, regions, left_handed, denoised, normals,
                          state)
-    out, region, p_in, e, p, normals, slide, k_surface, k, h, seeds, kind, confidence = seeded
+    out, region, p_in, e, p, normals, slide, found = seeded
+    h, seeds, kind, confidence = found.h, found.seeds, found.kind, found.confidence
     sub = region.topology
     nr, m = region.n_region, region.vertices.size
     if seeds.size == 0:

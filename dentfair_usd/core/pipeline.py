@@ -212,17 +212,8 @@ class DentFairer:
                     ) -> tuple[float | None, float | None]:
         """The dent's half-width in rings as :meth:`fix` reads it on this frame, on the fix of
         the input and on that of a denoised copy (None where the frame takes no such path,
-        finds no dent, or the method is not dentfair): ``analyse(points, envelope).half_widths``.
-
-        Parameters
-        ----------
-        points : (N, 3) float
-        envelope : (N,) float in [0, 1]
-
-        Returns
-        -------
-        (float or None, float or None)
-        """
+        finds no dent, or the method is not dentfair): ``analyse(points, envelope).half_widths``,
+        parameters as :meth:`analyse`'s."""
         a = self.analyse(points, envelope)
         return (None, None) if a is None else a.half_widths
 

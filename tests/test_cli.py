@@ -206,6 +206,19 @@ def test_bad_input_exits_2_and_leaves_nothing(tmp_path, name):
     assert {p: _sha(p) if p.is_file() else None for p in tmp_path.rglob("*")} == before
 
 
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_a_bad_frame_found_by_the_first_pass_exits_2_and_leaves_nothing(tmp_path, workers):
+    """With dentfair's temporal window the first pass reads a frame before it is fixed: a
+    point that is NaN there is reported as when the fix reads it, and nothing is written."""
+    src, _, out, words = _case(tmp_path, "nan_points")
+    before = {p: _sha(p) if p.is_file() else None for p in tmp_path.rglob("*")}
+    res = run("fix", src, "-o", out, "--workers", workers)
+    assert res.exit_code == 2, res.output
+    for w in words:
+        assert w in res.output, (w, res.output)
+    assert {p: _sha(p) if p.is_file() else None for p in tmp_path.rglob("*")} == before
+
+
 def test_internal_failure_exits_1(tmp_path, monkeypatch):
     import dentfair_usd.runner as runner
 

@@ -1709,8 +1709,6 @@ class PathState(NamedTuple):
 class _Seeded(NamedTuple):
     """Steps 1-2 of one frame's fix (:func:`_seed_frame`), on the region's local vertices."""
 
-    out: np.ndarray
-    """(N, 3) float64 copy of the frame's points, which the fix writes into"""
     region: Region
     p_in: np.ndarray
     """(M, 3) the input's points"""
@@ -1750,16 +1748,15 @@ def _seed_frame(
 ) -> _Seeded:
     """Steps 1-2 of :func:`_fix_frame`: the region (denoised if asked), its fast curvature
     and the seeds on the valley (or ridge); taken from ``state`` where it holds them."""
-    out = np.array(points, dtype=np.float64)
     region = regions.get(envelope > 0)
     sub = region.topology
     nr = region.n_region
-    p_in = out[region.vertices]
+    p_in = np.asarray(points, dtype=np.float64)[region.vertices]
     e = envelope[region.vertices]
     p = p_in
     slide = np.zeros_like(p_in)  # the tangential part of the denoising, added to the result
     if state is not None:
-        return _Seeded(out, region, p_in, e, p if state.p is None else state.p,
+        return _Seeded(region, p_in, e, p if state.p is None else state.p,
                        normals if state.normals is None else state.normals,
                        slide if state.slide is None else state.slide, state)
     if denoised:
@@ -1793,7 +1790,7 @@ def _seed_frame(
                                      NOISY_MIN_COMPONENT)
     found = PathState(p if denoised else None, normals if denoised else None,
                       slide if denoised else None, k_surface, k, h, seeds, kind, confidence)
-    return _Seeded(out, region, p_in, e, p, normals, slide, found)
+    return _Seeded(region, p_in, e, p, normals, slide, found)
 
 
 def _zone_curvature(seeded: _Seeded, options: DentFairOptions, denoised: bool
@@ -1880,7 +1877,8 @@ def _fix_frame(
     input_normals = normals
     seeded = _seed_frame(points, envelope, options, regions, left_handed, denoised, normals,
                          state)
-    out, region, p_in, e, p, normals, slide, found = seeded
+    out = np.array(points, dtype=np.float64)
+    region, p_in, e, p, normals, slide, found = seeded
     h, seeds, kind, confidence = found.h, found.seeds, found.kind, found.confidence
     sub = region.topology
     nr, m = region.n_region, region.vertices.size

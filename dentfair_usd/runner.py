@@ -3,7 +3,10 @@
 Frames go to workers (this process and spawned children) that each open the stage by path
 (USD objects do not pickle), build one :class:`~dentfair_usd.core.DentFairer` per mesh and
 reuse it for every frame they get. Results come back as float32 arrays and are written by one
-writer in frame order, so the output does not depend on the number of workers. This module
+writer in frame order, so the output does not depend on the number of workers. With dentfair's
+temporal window a first pass (:func:`measure_frame`) runs ``K`` samples ahead of the fixes on
+the same workers: each fix takes the dent's half-width read over its window and its own
+frame's analysis from it (:func:`_fix_tasks`). This module
 imports no ``pxr`` at import time: a spawned worker must set ``PXR_WORK_THREAD_LIMIT`` before
 ``pxr`` loads.
 """

@@ -73,6 +73,26 @@ def test_static_mesh_written_as_default(tmp_path):
     assert attr.HasDefaultValue() and layer.ListTimeSamplesForPath(attr.path) == []
 
 
+def test_static_mesh_with_dentfair_s_window_is_its_own_fix(tmp_path):
+    """A mesh with only a default value: the first pass reads the one sample, whose window is
+    itself, and the fix is DentFairer.fix of it, bit for bit."""
+    from pxr import Sdf
+
+    from dentfair_usd.core import DentFairer, cases
+    from dentfair_usd.core.options import DentFairOptions
+
+    case = cases.make_case("neck_tri")
+    src = write_mesh_stage(tmp_path / "shot.usda", static=True, case=case, frames=1)
+    summary = run_fix(FixRequest(input=str(src), output=str(tmp_path / "o.usdc")))
+    assert summary.frames == 1 and summary.stats[PRIM][0]["n_seeds"] > 0
+    layer = Sdf.Layer.FindOrOpen(str(tmp_path / "o.usdc"))
+    got = np.asarray(layer.GetAttributeAtPath(PRIM + ".points").default, dtype=np.float32)
+    fairer = DentFairer(case.face_vertex_counts, case.face_vertex_indices,
+                        case.topology.n_vertices, DentFairOptions(mode=case.mode))
+    want = fairer.fix(case.dented[0].astype(np.float32), case.envelope.astype(np.float32))
+    assert got.tobytes() == want.points.astype(np.float32).tobytes()
+
+
 def test_dask_missing_or_unreachable_is_an_input_error(tmp_path):
     src = write_mesh_stage(tmp_path / "shot.usda")
     req = FixRequest(input=str(src), output=str(tmp_path / "o.usdc"),

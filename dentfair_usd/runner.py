@@ -549,13 +549,13 @@ def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None
     (:func:`measure_frame` on the fixed samples and ``MeshPlan.measure``, the context's own
     context), and a fix task is made once its window's samples are analysed, with the
     Theil-Sen line of their half-widths at its sample
-    (:func:`~dentfair_usd.core.temporal.half_width_trend`) and its own analysis, which it
+    (:func:`~dentfair_usd.core.temporal.half_widths_at`) and its own analysis, which it
     does not repeat. A chunk analyses the same windows as one run over the shot, so it fixes
     its frames with the same half-widths. The analyses of about ``K`` samples (and of the
     first pass's queue) are held at once; the half-widths, two floats a sample, of the whole
     run.
     """
-    from .core.temporal import half_width_trend
+    from .core.temporal import half_widths_at
 
     def task(t: float | None, first: dict) -> Task:
         return (input_path, t, tuple(by_time[t]),
@@ -600,9 +600,8 @@ def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None
             ts, i, k = samples[plan.path], where[plan.path][t], plan.options.temporal_window
             lo, hi = max(0, i - k), min(len(ts), i + k + 1)
             window = [widths[plan.path][ts[j]] for j in range(lo, hi)]
-            trend = tuple(half_width_trend([w[e] for w in window], range(lo - i, hi - i))
-                          for e in (0, 1))
-            first[plan.path] = (trend, kept.pop((plan.path, t), None))
+            first[plan.path] = (half_widths_at(window, i - lo, k),
+                                kept.pop((plan.path, t), None))
         yield task(t, first)
 
 

@@ -233,7 +233,7 @@ def _compute(kind: str, reader, plan, counts: np.ndarray, indices: np.ndarray): 
     """
     if kind == "product":
         from dentfair_usd.core import DentFairer
-        from dentfair_usd.core.temporal import half_width_trends
+        from dentfair_usd.core.temporal import half_widths_at
 
         fairer = DentFairer(counts, indices, plan.n_points, plan.options,
                             left_handed=plan.left_handed)
@@ -253,9 +253,7 @@ def _compute(kind: str, reader, plan, counts: np.ndarray, indices: np.ndarray): 
                 a = fairer.analyse(p, e)
                 analyses[len(measured)] = a
                 measured.append((None, None) if a is None else a.half_widths)
-            lo = max(0, i - k)
-            widths = half_width_trends(measured[lo:i + k + 1], k)[i - lo]
-            return fairer.fix(pts, env, widths, analyses.pop(i)).points
+            return fairer.fix(pts, env, half_widths_at(measured, i, k), analyses.pop(i)).points
     elif kind == "peer":
         import trimesh
         from trimesh.smoothing import filter_laplacian, laplacian_calculation

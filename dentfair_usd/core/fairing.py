@@ -72,7 +72,6 @@ __all__ = [
     "zone_half_width",
     "rim_share",
     "dentfair_frame",
-    "frame_half_widths",
     "frame_analysis",
     "FrameAnalysis",
     "PathState",
@@ -1613,7 +1612,7 @@ def dentfair_frame(
     half_widths : (float or None, float or None)
         The dent's half-width in rings to grow the zone by (:func:`dent_zone`) on the fix of
         the input and on that of a denoised copy, in place of the frame's own reading; None:
-        the frame's own. :func:`frame_half_widths` reads them.
+        the frame's own. :func:`frame_analysis` reads them.
     analysis : FrameAnalysis, optional
         :func:`frame_analysis` of the same points and envelope: its noise test and steps 1-2
         are taken instead of computed again.
@@ -1849,21 +1848,6 @@ def frame_analysis(
     if w == 1.0 or (light and w > 0.0):
         noisy, widths[1] = _path_state(_seed_frame(*args, True, normals), options, True)
     return FrameAnalysis(normals, (w, light), clean, noisy, (widths[0], widths[1]))
-
-
-def frame_half_widths(
-    points: np.ndarray,
-    envelope: np.ndarray,
-    options: DentFairOptions,
-    regions: RegionCache,
-    *,
-    left_handed: bool = False,
-) -> tuple[float | None, float | None]:
-    """The dent's half-width in rings as :func:`dentfair_frame` reads it on this frame, on
-    the fix of the input and on that of a denoised copy (``frame_analysis(...).half_widths``).
-    """
-    return frame_analysis(points, envelope, options, regions,
-                          left_handed=left_handed).half_widths
 
 
 def _fix_frame(

@@ -39,7 +39,8 @@ from typing import NamedTuple
 import numpy as np
 
 __all__ = ["rotate_between", "window_weights", "end_weights", "trend_weights", "pop_ratio",
-           "steady_share", "steadied_weights", "half_width_trend", "half_width_trends",
+           "steady_share", "steadied_weights", "half_width_trend", "half_widths_at",
+           "half_width_trends",
            "TemporalWindow", "filter_sequence", "filter_results"]
 
 # At a shot's ends the window is shifted inward to its full 2 K + 1 samples and its weights
@@ -480,30 +481,39 @@ def half_width_trend(values: Sequence[float | None], offsets: Sequence[int]) -> 
     return float(np.clip(np.median(y - slope * x), y.min(), y.max()))
 
 
-def half_width_trends(measured: Sequence[tuple[float | None, ...]], half_width: int,
-                      ) -> list[tuple[float | None, ...]]:
-    """:func:`half_width_trend` at every sample of a run of consecutive samples, over the
+def half_widths_at(measured: Sequence[tuple[float | None, ...]], t: int, half_width: int,
+                   ) -> tuple[float | None, ...]:
+    """:func:`half_width_trend` at sample ``t`` of a run of consecutive samples, over the
     ``half_width`` samples on each side (fewer within that of the run's ends), each entry
     of the tuples (the fix of the input, of a denoised copy) on its own.
 
     Parameters
     ----------
     measured : (F,) tuples of float or None
-        Per sample, e.g. :func:`~dentfair_usd.core.fairing.frame_half_widths`.
+        Per sample, e.g. :attr:`~dentfair_usd.core.fairing.FrameAnalysis.half_widths`; only
+        those within ``half_width`` of ``t`` are read.
+    t : int
     half_width : int >= 0
+
+    Returns
+    -------
+    tuple of float or None
+    """
+    lo, hi = max(0, t - half_width), min(len(measured), t + half_width + 1)
+    offsets = range(lo - t, hi - t)
+    return tuple(half_width_trend([m[e] for m in measured[lo:hi]], offsets)
+                 for e in range(len(measured[t])))
+
+
+def half_width_trends(measured: Sequence[tuple[float | None, ...]], half_width: int,
+                      ) -> list[tuple[float | None, ...]]:
+    """:func:`half_widths_at` at every sample of a run of consecutive samples.
 
     Returns
     -------
     (F,) tuples of float or None
     """
-    n = len(measured)
-    out = []
-    for t in range(n):
-        lo, hi = max(0, t - half_width), min(n, t + half_width + 1)
-        offsets = range(lo - t, hi - t)
-        out.append(tuple(half_width_trend([m[e] for m in measured[lo:hi]], offsets)
-                         for e in range(len(measured[t]))))
-    return out
+    return [half_widths_at(measured, t, half_width) for t in range(len(measured))]
 
 
 def _same_rows(a: np.ndarray | None, b: np.ndarray | None) -> bool:

@@ -9,6 +9,7 @@ from dentfair_usd.core.temporal import (
     filter_sequence,
     half_width_trend,
     half_width_trends,
+    half_widths_at,
     pop_ratio,
     rotate_between,
     steadied_weights,
@@ -365,3 +366,6 @@ def test_half_width_trends_cut_the_window_at_the_run_s_ends_and_keep_each_path_a
     bumped = [(c + (1.0 if t == 7 else 0.0), d) for t, (c, d) in enumerate(measured)]
     assert half_width_trends(bumped, 2)[:5] == got[:5]
     assert half_width_trends(measured, 0) == measured
+    # One sample's, read off only its window's readings (what the job's first pass holds).
+    assert half_widths_at(measured[1:6], 2, 2) == got[3]
+    assert half_widths_at(measured, 7, 2) == got[7]

@@ -221,9 +221,20 @@ def measure_frame(input_path: str, t: float | None, plans: Sequence[Any]
     return out
 
 
+def zone_of(input_path: str, plan: Any, t: float | None, analysis: Any,
+            half_widths: HalfWidths) -> Any:
+    """The dent's zone of ``plan``'s mesh at ``t`` grown by ``half_widths``, from the first
+    pass's ``analysis`` and the envelope (``DentFairer.zone``); computed where the fix tasks
+    are made, in this process."""
+    if analysis is None:
+        return None
+    reader = _reader(input_path)
+    return _fairer(reader, plan).zone(reader.envelope(plan, t), analysis, half_widths)
+
+
 def process_frame(input_path: str, t: float | None, plans: Sequence[Any],
                   context: Sequence[str] = (),
-                  first_pass: dict[str, tuple[HalfWidths, Any]] | None = None
+                  first_pass: dict[str, tuple[HalfWidths, Any, Any]] | None = None
                   ) -> list[FrameOutput]:
     """Fix every mesh of ``plans`` at time ``t``; runs in a worker (or in process).
 
@@ -231,9 +242,10 @@ def process_frame(input_path: str, t: float | None, plans: Sequence[Any],
     their output carries the window's parts and normals, no points, and where the fix would
     give none (``DentFairer.windowed``) it is not computed at all. ``first_pass`` holds, for
     the meshes it names, the dent's half-widths read over the window
-    (:func:`~dentfair_usd.core.temporal.half_width_trend`) that their zone grows by, and this
+    (:func:`~dentfair_usd.core.temporal.half_width_trend`) that their zone grows by, this
     frame's analysis from the first pass (:func:`measure_frame`), which the fix does not
-    repeat.
+    repeat, and the zone averaged over the window
+    (:func:`~dentfair_usd.core.temporal.zone_average`, or None).
 
     The stage and each mesh's ``DentFairer`` are cached per process and reused across frames.
     """
@@ -241,15 +253,16 @@ def process_frame(input_path: str, t: float | None, plans: Sequence[Any],
     out = []
     for plan in plans:
         fairer = _fairer(reader, plan)
-        widths, analysis = (first_pass or {}).get(plan.path, ((None, None), None))
+        widths, analysis, zone = (first_pass or {}).get(plan.path, ((None, None), None, None))
         pts, env = reader.read(plan, t)
         rows = np.flatnonzero(env > 0)
         if plan.path in context:
-            res = fairer.fix(pts, env, widths, analysis) if fairer.windowed(env) else None
+            res = (fairer.fix(pts, env, widths, analysis, zone) if fairer.windowed(env)
+                   else None)
             out.append(FrameOutput(plan.path, t, None, 0, 0.0, 0.0, 0, rows=rows,
                                    **({} if res is None else _window_parts(res, rows))))
             continue
-        res = fairer.fix(pts, env, widths, analysis)
+        res = fairer.fix(pts, env, widths, analysis, zone)
         fixed = res.points.astype(np.float32)
         painted = pts[rows]
         window = {}
@@ -485,7 +498,10 @@ def _shared(tasks: Iterable[Task], submit: Callable[[Task], Any], compute: Calla
             fut.cancel()
 
 
-def _dask(tasks: Iterable[Task], address: str, fn: Callable[..., Any]) -> Iterator[Any]:
+def _dask(tasks: Iterable[Task], address: str, fn: Callable[..., Any], fresh: bool = True
+          ) -> Iterator[Any]:
+    """Results of ``fn(*task)`` computed on a Dask cluster, in order (this process's stage and
+    fairers, which the fix tasks' zones are computed with, emptied first where ``fresh``)."""
     from .usd.errors import DentFairInputError
 
     try:
@@ -500,7 +516,9 @@ def _dask(tasks: Iterable[Task], address: str, fn: Callable[..., Any]) -> Iterat
         raise DentFairInputError(f"cannot reach the Dask scheduler {address!r}: {exc}") from None
     try:
         n = max(1, len(client.scheduler_info().get("workers", {})))
-        yield from _windowed(tasks, lambda task: client.submit(fn, *task, pure=False), 2 * n)
+        with _fresh_state() if fresh else nullcontext():
+            yield from _windowed(tasks, lambda task: client.submit(fn, *task, pure=False),
+                                 2 * n)
     finally:
         client.close()
 
@@ -528,7 +546,7 @@ def _executor(tasks: Iterable[Task], pool: _LocalPool | None, scheduler: str | N
     """Results of ``fn(*task)`` for ``tasks``, in order; ``fresh`` is false for a stream run
     inside another's (the first pass inside the fixes')."""
     if scheduler:
-        return _dask(tasks, scheduler, fn)
+        return _dask(tasks, scheduler, fn, fresh)
     if pool is None:
         return _in_process(tasks, fn, fresh)
     return pool.run(tasks, fn, fresh)
@@ -542,20 +560,23 @@ def _time_order(t: float | None) -> tuple[bool, float]:
 def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None, list],
                times: list[float | None], pool: _LocalPool | None, scheduler: str | None,
                ) -> Iterator[Task]:
-    """The fix tasks in time order, the first pass streamed ``K`` samples ahead of them.
+    """The fix tasks in time order, the first pass streamed ahead of them.
 
-    With the dentfair method and a temporal window a mesh's zone grows by the dent's
-    half-width read over the window: the first pass analyses every sample the windows hold
-    (:func:`measure_frame` on the fixed samples and ``MeshPlan.measure``, the context's own
-    context), and a fix task is made once its window's samples are analysed, with the
-    Theil-Sen line of their half-widths at its sample
-    (:func:`~dentfair_usd.core.temporal.half_widths_at`) and its own analysis, which it
-    does not repeat. A chunk analyses the same windows as one run over the shot, so it fixes
-    its frames with the same half-widths. The analyses of about ``K`` samples (and of the
-    first pass's queue) are held at once; the half-widths, two floats a sample, of the whole
-    run.
+    With the dentfair method and a temporal window of ``K`` samples a mesh's zone grows by
+    the dent's half-width read over the window, and is averaged over the ``KZ`` samples on
+    each side (:func:`~dentfair_usd.core.temporal.zone_window`). The first pass analyses every
+    sample these windows reach (:func:`measure_frame` on the fixed samples and
+    ``MeshPlan.measure``); as soon as a sample's window is analysed, this process reads its
+    zone (:func:`zone_of`) grown by the Theil-Sen line of the window's half-widths at it
+    (:func:`~dentfair_usd.core.temporal.half_widths_at`), and a fix task is made once the
+    zones within ``KZ`` of its sample are read, with its half-widths, its own analysis (which
+    it does not repeat) and the average of those zones
+    (:func:`~dentfair_usd.core.temporal.zone_average`). A chunk analyses the same windows as
+    one run over the shot, so it fixes its frames with the same half-widths and zones. About
+    ``K + KZ`` samples' analyses (and the first pass's queue) and ``2 KZ + 1`` zones are held
+    at once; the half-widths, two floats a sample, of the whole run.
     """
-    from .core.temporal import half_widths_at
+    from .core.temporal import half_widths_at, zone_average, zone_window
 
     def task(t: float | None, first: dict) -> Task:
         return (input_path, t, tuple(by_time[t]),
@@ -580,28 +601,51 @@ def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None
                  strict=True)
     measured = -1  # the index in first_times analysed up to
     widths: dict[str, dict[float | None, HalfWidths]] = {p.path: {} for p in reading}
-    kept: dict[tuple[str, float | None], Any] = {}
     fixed = {(p.path, t) for p in reading for t in (*p.times, *p.context)}
+    zoned = set()  # the samples whose zone a fix averages
+    for plan in reading:
+        ts, kz = samples[plan.path], zone_window(plan.options.temporal_window)
+        for t in (*plan.times, *plan.context):
+            i = where[plan.path][t]
+            zoned.update((plan.path, ts[j])
+                         for j in range(max(0, i - kz), min(len(ts), i + kz + 1)))
+    kept: dict[tuple[str, float | None], Any] = {}  # analyses not yet used up
+    zones: dict[str, dict[float | None, Any]] = {p.path: {} for p in reading}
+
+    def trend(plan: Any, j: int) -> HalfWidths:
+        ts, k = samples[plan.path], plan.options.temporal_window
+        lo, hi = max(0, j - k), min(len(ts), j + k + 1)
+        return half_widths_at([widths[plan.path][ts[x]] for x in range(lo, hi)], j - lo, k)
+
     for t in times:
         mine = [p for p in by_time[t] if p.path in widths]
         need = index.get(t, -1)
         for plan in mine:
             ts, i, k = samples[plan.path], where[plan.path][t], plan.options.temporal_window
-            need = max(need, index[ts[min(i + k, len(ts) - 1)]])
+            need = max(need, index[ts[min(i + zone_window(k) + k, len(ts) - 1)]])
         while measured < need:
             at, outputs = next(stream)
             measured = index[at]
             for path, analysis in outputs:
                 widths[path][at] = (None, None) if analysis is None else analysis.half_widths
-                if (path, at) in fixed:
+                if (path, at) in fixed or (path, at) in zoned:
                     kept[path, at] = analysis
         first = {}
         for plan in mine:
-            ts, i, k = samples[plan.path], where[plan.path][t], plan.options.temporal_window
-            lo, hi = max(0, i - k), min(len(ts), i + k + 1)
-            window = [widths[plan.path][ts[j]] for j in range(lo, hi)]
-            first[plan.path] = (half_widths_at(window, i - lo, k),
-                                kept.pop((plan.path, t), None))
+            ts, i = samples[plan.path], where[plan.path][t]
+            kz = zone_window(plan.options.temporal_window)
+            lo, hi = max(0, i - kz), min(len(ts), i + kz + 1)
+            read = zones[plan.path]
+            for s in [s for s in read if where[plan.path][s] < lo]:  # behind every later fix
+                del read[s]
+            for j in range(lo, hi):
+                s = ts[j]
+                if s not in read:
+                    a = (kept.get((plan.path, s)) if (plan.path, s) in fixed
+                         else kept.pop((plan.path, s), None))
+                    read[s] = zone_of(input_path, plan, s, a, trend(plan, j))
+            zone = zone_average([read[ts[j]] for j in range(lo, hi)], i - lo, kz)
+            first[plan.path] = (trend(plan, i), kept.pop((plan.path, t), None), zone)
         yield task(t, first)
 
 

@@ -27,7 +27,8 @@ every selected noisy case again with frame 0's noise carried by the surface to e
 changes over time are then the dent's alone, and the jitter ratio is measured against them.
 The ``dentfair`` rows go through its temporal window (``--temporal-window K``, default the
 option's) as ``dentfair fix`` writes them: each frame fixed with the dent's half-width read
-over the window (``DentFairer.analyse``, ``core.temporal.half_width_trends``), then
+over the window (``DentFairer.analyse``, ``core.temporal.half_width_trends``) and its zone
+averaged over it (``DentFairer.zone``, ``core.temporal.zone_average``), then
 averaged where its region was denoised or its clean corrections pop
 (``core.temporal.filter_results``); where that changed anything a ``dentfair per frame`` row
 shows each frame fixed on its own;
@@ -73,7 +74,12 @@ from dentfair_usd.core.fairing import envelope_weight  # noqa: E402
 from dentfair_usd.core.normals import vertex_normals  # noqa: E402
 from dentfair_usd.core.options import DentFairOptions  # noqa: E402
 from dentfair_usd.core.pipeline import DentFairer, FrameResult, remove_dents  # noqa: E402
-from dentfair_usd.core.temporal import filter_results, half_width_trends  # noqa: E402
+from dentfair_usd.core.temporal import (  # noqa: E402
+    filter_results,
+    half_width_trends,
+    zone_average,
+    zone_window,
+)
 from dentfair_usd.core.topology import MeshTopology  # noqa: E402
 
 CORE_METHODS = ("dentfair", "laplacian", "taubin")
@@ -107,11 +113,12 @@ def core_runner(case: case_lib.DentCase, method: str) -> Runner:
     if not np.array_equal(first, fairer.fix(case.dented[0], case.envelope).points):
         raise RuntimeError("DentFairer.fix and remove_dents disagree on frame 0")
 
-    def run(d: np.ndarray, half_widths: tuple = (None, None), analysis: object = None
-            ) -> FrameResult:
-        return fairer.fix(d, case.envelope, half_widths, analysis)
+    def run(d: np.ndarray, half_widths: tuple = (None, None), analysis: object = None,
+            zone: np.ndarray | None = None) -> FrameResult:
+        return fairer.fix(d, case.envelope, half_widths, analysis, zone)
 
     run.analyse = lambda d: fairer.analyse(d, case.envelope)  # type: ignore[attr-defined]
+    run.zone = lambda a, w: fairer.zone(case.envelope, a, w)  # type: ignore[attr-defined]
     return run
 
 
@@ -212,15 +219,18 @@ def bench_case(case: case_lib.DentCase, methods: list[str], window: int | None =
             out, elapsed = [], 0.0
             windowed = method == "dentfair" and window > 0
             widths, analyses = [(None, None)] * len(D), [None] * len(D)
-            if windowed:  # the first pass: the dent's half-width read over the window
+            zones = [None] * len(D)
+            if windowed:  # the first pass: the dent's half-width and zone over the window
                 t0 = time.perf_counter()
                 analyses = [run.analyse(d) for d in D]
                 widths = half_width_trends([(None, None) if a is None else a.half_widths
                                             for a in analyses], window)
+                own = [run.zone(a, w) for a, w in zip(analyses, widths, strict=True)]
+                zones = [zone_average(own, t, zone_window(window)) for t in range(len(D))]
                 elapsed += time.perf_counter() - t0
-            for d, w, a in zip(D, widths, analyses, strict=True):
+            for d, w, a, z in zip(D, widths, analyses, zones, strict=True):
                 t0 = time.perf_counter()
-                out.append(run(d, w, a) if windowed else run(d))
+                out.append(run(d, w, a, z) if windowed else run(d))
                 elapsed += time.perf_counter() - t0
             results = out if out and isinstance(out[0], FrameResult) else None
             if results is not None:

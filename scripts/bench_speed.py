@@ -227,33 +227,46 @@ def _compute(kind: str, reader, plan, counts: np.ndarray, indices: np.ndarray): 
     ``product``.
 
     The product's is what ``dentfair fix`` computes for the frame: with a temporal window, the
-    first pass on the sample ``K`` ahead (read from the stage again, as the job's first pass
-    does: ``DentFairer.analyse``), then the frame's fix with the half-width read over its
-    window and its own analysis; the first call also analyses the first ``K`` samples.
+    first pass on the sample ``K + KZ`` ahead (read from the stage again, as the job's first
+    pass does: ``DentFairer.analyse``), the zone of the sample ``KZ`` ahead grown by the
+    half-width read over its window (``DentFairer.zone``), then the frame's fix with the
+    half-width read over its window, its own analysis and the average of the zones within
+    ``KZ`` (``core.temporal.zone_average``); the first call also does the first samples'.
     """
     if kind == "product":
         from dentfair_usd.core import DentFairer
-        from dentfair_usd.core.temporal import half_widths_at
+        from dentfair_usd.core.temporal import half_widths_at, zone_average, zone_window
 
         fairer = DentFairer(counts, indices, plan.n_points, plan.options,
                             left_handed=plan.left_handed)
         k = plan.options.temporal_window
+        kz = zone_window(k)
         reads = plan.options.method == "dentfair" and k > 0
         samples = sorted({*plan.times, *plan.context, *plan.measure})
         where = {t: i for i, t in enumerate(samples)}
         measured: list = []  # every analysed sample's half-widths
         analyses: dict = {}  # the analyses of samples not fixed yet
+        zones: dict = {}  # the zones of samples within kz of the next fixes
 
         def compute(pts: np.ndarray, env: np.ndarray, t: float) -> np.ndarray:
             if not reads:
                 return fairer.fix(pts, env).points
             i = where[t]
-            while len(measured) < min(i + k + 1, len(samples)):
+            while len(measured) < min(i + kz + k + 1, len(samples)):
                 p, e = reader.read(plan, samples[len(measured)])
                 a = fairer.analyse(p, e)
                 analyses[len(measured)] = a
                 measured.append((None, None) if a is None else a.half_widths)
-            return fairer.fix(pts, env, half_widths_at(measured, i, k), analyses.pop(i)).points
+            lo, hi = max(0, i - kz), min(len(samples), i + kz + 1)
+            for j in [j for j in zones if j < lo]:
+                del zones[j]
+            for j in range(lo, hi):
+                if j not in zones:
+                    zones[j] = fairer.zone(reader.envelope(plan, samples[j]), analyses[j],
+                                           half_widths_at(measured, j, k))
+            zone = zone_average([zones[j] for j in range(lo, hi)], i - lo, kz)
+            return fairer.fix(pts, env, half_widths_at(measured, i, k), analyses.pop(i),
+                              zone).points
     elif kind == "peer":
         import trimesh
         from trimesh.smoothing import filter_laplacian, laplacian_calculation

@@ -467,6 +467,27 @@ def test_averaged_clean_corrections_chunk_to_the_bytes_of_one_run(tmp_path, monk
     assert _chunked(src, tmp_path, chunks, window) == full
 
 
+def test_a_chunk_averages_the_zones_one_run_averages(tmp_path, monkeypatch):
+    """A clean shot's zones are averaged over the window (each grown by the half-width read
+    around it): a chunk in the middle of a longer shot, which reads the samples past its
+    context's own context for it, writes one run's bytes (with the pop test forced on, so
+    that the context's fixes count); without the average they differ."""
+    from dentfair_usd.core import cases, temporal
+
+    src = write_mesh_stage(tmp_path / "neck.usdc", case=cases.make_case("neck_quad"),
+                           frames=16)
+    monkeypatch.setattr(temporal, "POP_RAMP", (-1.0, 0.0))  # any pop averages fully
+    window = {"temporal_window": 2}
+    run_fix(FixRequest(input=str(src), output=str(tmp_path / "all.usdc"), overrides=window))
+    full = _samples(tmp_path / "all.usdc")
+    got = _chunked(src, tmp_path, (([1008.0, 1009.0], 1),), window)
+    assert got == {t: full[t] for t in (1008.0, 1009.0)}
+    monkeypatch.setattr(temporal, "ZONE_WINDOW", 0)  # each frame's own zone
+    run_fix(FixRequest(input=str(src), output=str(tmp_path / "own.usdc"), overrides=window))
+    own = _samples(tmp_path / "own.usdc")
+    assert any(own[t] != full[t] for t in (1008.0, 1009.0))
+
+
 def test_temporal_window_averages_the_noisy_fill_and_reports_the_written_correction(
         noisy_stage, tmp_path):
     from pxr import Sdf
@@ -491,10 +512,11 @@ def test_temporal_window_averages_the_noisy_fill_and_reports_the_written_correct
 def test_temporal_window_leaves_a_clean_mesh_as_each_frame_fixes_it(tmp_path):
     """Nothing is averaged where nothing is denoised and a clean shot's corrections do not
     pop: a chunk's frame is the core's fix of it with the dent's half-width read over the
-    window (the trend of the half-widths of its window and of its context's), bit for bit."""
+    window (the trend of the half-widths of its window and of its context's) and its zone
+    averaged over the window (each sample's grown by its own trend), bit for bit."""
     from dentfair_usd.core import DentFairer, cases
     from dentfair_usd.core.options import DentFairOptions
-    from dentfair_usd.core.temporal import half_width_trends
+    from dentfair_usd.core.temporal import half_width_trends, zone_average
 
     case = cases.make_case("neck_tri")
     src = write_mesh_stage(tmp_path / "neck.usdc", case=case, frames=7)
@@ -509,9 +531,13 @@ def test_temporal_window_leaves_a_clean_mesh_as_each_frame_fixes_it(tmp_path):
     frames = case.dented[:7].astype(np.float32)
     env = case.envelope.astype(np.float32)
     # 1003's window is 1001-1005, their windows reach 1001-1007 (a shot's end: 2 K inward).
-    widths = half_width_trends([fairer.half_widths(p, env) for p in frames], 2)
+    analyses = [fairer.analyse(p, env) for p in frames]
+    widths = half_width_trends([a.half_widths for a in analyses], 2)
     assert widths[2][0] is not None and widths[2][0] != fairer.half_widths(frames[2], env)[0]
-    own = fairer.fix(frames[2], env, widths[2]).points.astype(np.float32)
+    zones = [fairer.zone(env, a, w) for a, w in zip(analyses[:5], widths, strict=False)]
+    zone = zone_average(zones, 2, 2)
+    assert not np.array_equal(zone, zones[2].membership)
+    own = fairer.fix(frames[2], env, widths[2], zone=zone).points.astype(np.float32)
     assert _samples(tmp_path / "b.usdc")[1003.0] == own.tobytes()
     assert win.stats[PRIM][0]["n_seeds"] == plain.stats[PRIM][2]["n_seeds"]
 

@@ -13,6 +13,7 @@ area, not the mesh.
 
 from __future__ import annotations
 
+import zlib
 from collections import OrderedDict
 from typing import NamedTuple
 
@@ -75,6 +76,8 @@ __all__ = [
     "frame_analysis",
     "FrameAnalysis",
     "PathState",
+    "frame_zone",
+    "Zone",
     "guidance_rings",
 ]
 
@@ -89,7 +92,8 @@ class Region:
     vertices are complete, which is all the order-2 operator needs. Everything derived from
     the topology alone is built here, once per mesh: the region's umbrella graph
     (``region_adjacency``, ``graph``), its background smoother (``smoother``, factored on first
-    use) and the FEM triangles and sparsity pattern.
+    use) and the FEM triangles and sparsity pattern. ``key`` names the region (a checksum
+    of its vertices, the same in every process).
 
     Parameters
     ----------
@@ -108,6 +112,9 @@ class Region:
         outer = np.setdiff1d(_face_ring(topo, domain), np.flatnonzero(domain))
         self.vertices = np.concatenate([region, ring, outer]).astype(np.int64)
         self.n_region = int(region.size)
+        # Names the region in every process alike (a zone read on one frame is averaged only
+        # with zones of the same region): a checksum of its vertices, not Python's salted hash.
+        self.key = zlib.crc32(self.vertices[:self.n_region].tobytes())
         self.n_domain = int(region.size + ring.size)
         g2l = np.full(topo.n_vertices, -1, dtype=np.int64)
         g2l[self.vertices] = np.arange(self.vertices.size)
@@ -1598,6 +1605,7 @@ def dentfair_frame(
     left_handed: bool = False,
     half_widths: tuple[float | None, float | None] = (None, None),
     analysis: FrameAnalysis | None = None,
+    zone: np.ndarray | None = None,
 ) -> tuple[np.ndarray, int, np.ndarray | None, np.ndarray | None, bool]:
     """Remove dents from one frame with the seed's method (paper steps 1-7).
 
@@ -1616,6 +1624,10 @@ def dentfair_frame(
     analysis : FrameAnalysis, optional
         :func:`frame_analysis` of the same points and envelope: its noise test and steps 1-2
         are taken instead of computed again.
+    zone : (n_region,) float in [0, 1], optional
+        The dent's zone on the fix of the input in place of this frame's own
+        (:func:`dent_zone`'s membership): the temporal window's average of :func:`frame_zone`
+        (:func:`~dentfair_usd.core.temporal.zone_average`).
 
     Returns
     -------
@@ -1658,7 +1670,7 @@ def dentfair_frame(
         return (*_fix_frame(points, envelope, options, regions, left_handed, True, normals,
                             half_widths[1], states[1]), False)
     clean = _fix_frame(points, envelope, options, regions, left_handed, False, normals,
-                       half_widths[0], states[0])
+                       half_widths[0], states[0], zone)
     rows = region.vertices[:region.n_region]
     fill_normals = None  # only a temporal window turns parts along them
     if light or options.temporal_window > 0:
@@ -1792,12 +1804,11 @@ def _seed_frame(
     return _Seeded(region, p_in, e, p, normals, slide, found)
 
 
-def _zone_curvature(seeded: _Seeded, options: DentFairOptions, denoised: bool
-                    ) -> tuple[np.ndarray, int, float]:
+def _zone_curvature(found: PathState, region: Region, options: DentFairOptions,
+                    denoised: bool) -> tuple[np.ndarray, int, float]:
     """What :func:`dent_zone` reads besides the rings: the smoothed curvature excess, the
     valley's sign (+1) or the ridge's (-1), and the spread of the surface's own curvature."""
-    found = seeded.found
-    ks = graph_average(found.k, seeded.region.graph,
+    ks = graph_average(found.k, region.graph,
                        options.curvature_smoothing + (NOISY_ZONE_SMOOTHING if denoised else 0))
     sign = 1 if found.kind[0] > 0 else -1
     return ks, sign, float(np.std(found.k_surface - found.k))
@@ -1813,7 +1824,7 @@ def _path_state(seeded: _Seeded, options: DentFairOptions, denoised: bool
     region = seeded.region
     sub, nr = region.topology, region.n_region
     ring = front_rings(sub.umbrella_rows, sub.umbrella_indices, region.vertices.size, seeds)
-    ks, sign, spread = _zone_curvature(seeded, options, denoised)
+    ks, sign, spread = _zone_curvature(seeded.found, region, options, denoised)
     return seeded.found, zone_half_width(ring[:nr], ks, region.region_adjacency, seeds, sign,
                                          spread)
 
@@ -1850,14 +1861,63 @@ def frame_analysis(
     return FrameAnalysis(normals, (w, light), clean, noisy, (widths[0], widths[1]))
 
 
+class Zone(NamedTuple):
+    """The dent's zone of one frame's fix of the input (:func:`frame_zone`), as the temporal
+    window averages it."""
+
+    key: int
+    """:attr:`Region.key` of the region it is read on: only zones of one region are averaged"""
+    membership: np.ndarray
+    """(n_region,) float64 in [0, 1], :func:`dent_zone`'s"""
+
+
+def frame_zone(
+    envelope: np.ndarray, analysis: FrameAnalysis | None, half_width: float | None,
+    options: DentFairOptions, regions: RegionCache,
+) -> Zone | None:
+    """The dent's zone that :func:`dentfair_frame`'s fix of the input grows on this frame by
+    ``half_width``, from the frame's analysis (no points needed).
+
+    Parameters
+    ----------
+    envelope : (N,) float in [0, 1]
+        The frame's (strength applied), as analysed.
+    analysis : FrameAnalysis or None
+        :func:`frame_analysis` of the frame.
+    half_width : float or None
+        :func:`dent_zone`'s: the window's trend of the half-width, or None for the frame's
+        own reading.
+    options : DentFairOptions
+    regions : RegionCache
+
+    Returns
+    -------
+    Zone, or None where the frame has no fix of the input, finds no seeds on it or grows no
+    zone (``options.zone_width`` 0).
+    """
+    found = None if analysis is None else analysis.clean
+    if found is None or found.seeds.size == 0 or options.zone_width <= 0:
+        return None
+    region = regions.get(envelope > 0)
+    sub, nr = region.topology, region.n_region
+    ring = front_rings(sub.umbrella_rows, sub.umbrella_indices, region.vertices.size,
+                       found.seeds)
+    ks, sign, spread = _zone_curvature(found, region, options, False)
+    membership, _ = dent_zone(ring[:nr], ks, region.region_adjacency, found.seeds, sign,
+                              options.zone_width, background_spread=spread,
+                              half_width=half_width)
+    return Zone(region.key, membership)
+
+
 def _fix_frame(
     points: np.ndarray, envelope: np.ndarray, options: DentFairOptions, regions: RegionCache,
     left_handed: bool, denoised: bool, normals: np.ndarray, half_width: float | None = None,
-    state: PathState | None = None,
+    state: PathState | None = None, zone: np.ndarray | None = None,
 ) -> tuple[np.ndarray, int, np.ndarray | None, np.ndarray | None]:
     """:func:`dentfair_frame` on the input (``denoised`` False) or on a denoised copy;
     ``normals`` are the region's unit vertex normals of ``points``; ``half_width`` is
-    :func:`dent_zone`'s; ``state`` holds steps 1-2 where :func:`frame_analysis` computed them."""
+    :func:`dent_zone`'s; ``state`` holds steps 1-2 where :func:`frame_analysis` computed them;
+    ``zone`` ((n_region,) float) replaces the membership :func:`dent_zone` gives."""
     input_normals = normals
     seeded = _seed_frame(points, envelope, options, regions, left_handed, denoised, normals,
                          state)
@@ -1901,11 +1961,13 @@ def _fix_frame(
     coherence = np.abs(field)
 
     # The unknowns: the dent's zone inside the region.
-    ks, sign, spread = _zone_curvature(seeded, options, denoised)
+    ks, sign, spread = _zone_curvature(found, region, options, denoised)
     membership = np.zeros(m)
     membership[:nr], sigma = dent_zone(ring[:nr], ks, region.region_adjacency, seeds, sign,
                                        options.zone_width, denoised=denoised,
                                        background_spread=spread, half_width=half_width)
+    if zone is not None:  # the temporal window's average of the zone (sigma still sets the
+        membership[:nr] = zone  # hold's length)
     free, hold = zone_hold(membership)
 
     # Step 6: anisotropic relaxation.

@@ -11,7 +11,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .fairing import FrameAnalysis, RegionCache, dentfair_frame, frame_analysis
+from .fairing import (
+    FrameAnalysis,
+    RegionCache,
+    Zone,
+    dentfair_frame,
+    frame_analysis,
+    frame_zone,
+)
 from .options import DentFairOptions
 from .smoothing import laplacian_smooth, taubin_smooth
 from .topology import MeshTopology
@@ -116,7 +123,8 @@ class DentFairer:
 
     def fix(self, points: np.ndarray, envelope: np.ndarray,
             half_widths: tuple[float | None, float | None] = (None, None),
-            analysis: FrameAnalysis | None = None) -> FrameResult:
+            analysis: FrameAnalysis | None = None,
+            zone: np.ndarray | None = None) -> FrameResult:
         """Remove dents from one frame.
 
         Parameters
@@ -129,6 +137,10 @@ class DentFairer:
             trend of :meth:`half_widths` (:func:`~dentfair_usd.core.temporal.half_width_trends`).
         analysis : FrameAnalysis, optional
             :meth:`analyse` of the same points and envelope, whose steps it does not repeat.
+        zone : (R,) float in [0, 1], optional
+            The dent's zone on the fix of the input, over the R painted vertices, in place of
+            this frame's own: the temporal window's average of :meth:`zone`
+            (:func:`~dentfair_usd.core.temporal.zone_average`).
 
         Returns
         -------
@@ -153,7 +165,7 @@ class DentFairer:
         else:
             fixed, n_seeds, fill, fill_normals, clean = dentfair_frame(
                 out, e, self.topology, opt, self._regions, left_handed=self.left_handed,
-                half_widths=half_widths, analysis=analysis,
+                half_widths=half_widths, analysis=analysis, zone=zone,
             )
             if strength != 1.0:  # the fraction of the converged correction, on the painted rows
                 # (elsewhere x + s (x - x) is not x where x is -0.0)
@@ -189,15 +201,18 @@ class DentFairer:
         -------
         (F, N, 3) float64
         """
-        from .temporal import filter_results, half_width_trends
+        from .temporal import filter_results, half_width_trends, zone_average, zone_window
 
         k = self.options.temporal_window
         if not self.reads_half_widths(envelope):
             return filter_results([self.fix(p, envelope) for p in frames], k)
         analyses = [self.analyse(p, envelope) for p in frames]
         widths = half_width_trends([a.half_widths for a in analyses], k)
-        return filter_results([self.fix(p, envelope, w, a)
-                               for p, w, a in zip(frames, widths, analyses, strict=True)], k)
+        zones = [self.zone(envelope, a, w) for a, w in zip(analyses, widths, strict=True)]
+        kz = zone_window(k)
+        return filter_results([self.fix(p, envelope, w, a, zone_average(zones, t, kz))
+                               for t, (p, w, a) in enumerate(zip(frames, widths, analyses,
+                                                                 strict=True))], k)
 
     def reads_half_widths(self, envelope: np.ndarray) -> bool:
         """Whether a shot's frames are fixed with the dent's half-width read over the
@@ -238,6 +253,30 @@ class DentFairer:
         if not self.reads_half_widths(e):
             return None
         return frame_analysis(p, e, self.options, self._regions, left_handed=self.left_handed)
+
+    def zone(self, envelope: np.ndarray, analysis: FrameAnalysis | None,
+             half_widths: tuple[float | None, float | None] = (None, None)) -> Zone | None:
+        """The dent's zone that :meth:`fix` grows on the fix of the input with ``half_widths``
+        (:func:`~dentfair_usd.core.fairing.frame_zone`), from the frame's :meth:`analyse`
+        alone: what the temporal window averages into :meth:`fix`'s ``zone``.
+
+        Parameters
+        ----------
+        envelope : (N,) float in [0, 1]
+            As analysed.
+        analysis : FrameAnalysis or None
+        half_widths : (float or None, float or None)
+            As for :meth:`fix`.
+
+        Returns
+        -------
+        Zone or None
+            None where the frame has no fix of the input with a dent (or no analysis).
+        """
+        if analysis is None:
+            return None
+        e = validate_envelope(envelope, self.topology.n_vertices)
+        return frame_zone(e, analysis, half_widths[0], self.options, self._regions)
 
     def windowed(self, envelope: np.ndarray) -> bool:
         """Whether :meth:`fix` gives every frame with this envelope a part for the temporal

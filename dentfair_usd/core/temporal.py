@@ -40,7 +40,7 @@ import numpy as np
 
 __all__ = ["rotate_between", "window_weights", "end_weights", "trend_weights", "pop_ratio",
            "steady_share", "steadied_weights", "half_width_trend", "half_widths_at",
-           "half_width_trends",
+           "half_width_trends", "zone_window", "zone_average",
            "TemporalWindow", "filter_sequence", "filter_results"]
 
 # At a shot's ends the window is shifted inward to its full 2 K + 1 samples and its weights
@@ -71,6 +71,22 @@ END_FIT = 0.5
 # sphere_tri_30 2.65 and wavy_quad_30 2.18.
 POP_RAMP = (2.0, 4.0)
 TRIANGLE_RAMP = (4.5, 9.0)
+
+# A clean frame's dent zone (its membership, which the fill holds to) is the triangle-weighted
+# average of the zones of the ZONE_WINDOW samples on each side and its own, each grown by that
+# sample's half-width trend (zone_average). Traced on the triangulated sphere's shot of 40
+# frames (jitter 1.63): with a frame's own zone imposed on the frames before and after it,
+# the RMS second difference in time of the raw correction fell from 6.4 to 0.36 times the
+# input's; the zone, not the seeds' directions or the choice of fill, was what popped.
+# Measured on the clean hold-out shapes at 10, 20, 30 and 40 frames and the quality cases
+# (37 shots): jitter > 1 on 4 shots -> none (at most 1.63 -> 0.93, mean 0.58 -> 0.36),
+# residuals within -0.006 to +0.006 (mean 0.0371 -> 0.0368). 2 and 3 samples: at most 1.24
+# and 1.10; 5: wavy_quad_10 0.043 -> 0.183 (the wave moves fast over 10 frames, and a wide
+# average holds the dent's own vertices); the zone of each sample grown by its own
+# half-width instead of its trend: at most 1.34. The zones of denoised regions are not
+# averaged (their fills are, over the whole window): on the baked-noise cases it moved the
+# jitter by -0.13 to -0.05 at residuals up to +0.03.
+ZONE_WINDOW = 4
 
 
 def rotate_between(vectors: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -514,6 +530,49 @@ def half_width_trends(measured: Sequence[tuple[float | None, ...]], half_width: 
     (F,) tuples of float or None
     """
     return [half_widths_at(measured, t, half_width) for t in range(len(measured))]
+
+
+def zone_window(half_width: int) -> int:
+    """The half-width in samples over which a frame's dent zone is averaged
+    (:func:`zone_average`): ``ZONE_WINDOW``, or the temporal window's ``half_width`` if that
+    is less (0: none)."""
+    return min(ZONE_WINDOW, int(half_width))
+
+
+def zone_average(zones: Sequence, t: int, half_width: int) -> np.ndarray | None:
+    """The dent's zone at sample ``t`` of a run of consecutive samples: the triangle-weighted
+    average (weights ``half_width + 1 - |j|``, renormalised over the samples that have one) of
+    the zones within ``half_width`` of it that were read on the same region as its own.
+
+    Each frame's zone (the membership of :func:`~dentfair_usd.core.fairing.dent_zone`) is
+    continuous in the input, but steep: it follows the mesh's pattern under the curvature as
+    the dent moves across it, and the fill follows the zone (see ``ZONE_WINDOW``).
+
+    Parameters
+    ----------
+    zones : (F,) sequence of (key, membership) or None
+        Per sample, e.g. :func:`~dentfair_usd.core.fairing.frame_zone`: a key naming the
+        region and the (R,) membership; only those within ``half_width`` of ``t`` are read.
+    t : int
+    half_width : int >= 0
+
+    Returns
+    -------
+    (R,) float64, or None where sample ``t`` has no zone.
+    """
+    own = zones[t]
+    if own is None:
+        return None
+    key, mine = own
+    total = np.zeros(np.shape(mine), dtype=np.float64)
+    weight = 0.0
+    for j in range(max(0, t - half_width), min(len(zones), t + half_width + 1)):
+        z = zones[j]
+        if z is not None and z[0] == key and np.shape(z[1]) == np.shape(mine):
+            w = float(half_width + 1 - abs(j - t))
+            total += w * np.asarray(z[1], dtype=np.float64)
+            weight += w
+    return total / weight
 
 
 def _same_rows(a: np.ndarray | None, b: np.ndarray | None) -> bool:

@@ -17,6 +17,7 @@ from pxr import Sdf, Tf, Usd, UsdGeom
 
 from ..core.normals import normals_count
 from ..core.options import DentFairOptions
+from ..core.temporal import zone_window
 from ..frames import format_frames, samples_for_frames
 from .errors import DentFairInputError
 from .schema import ENVELOPE_PRIMVAR, SCHEMA_NAME, has_api, read_schema_settings
@@ -67,9 +68,11 @@ class MeshPlan:
         (:func:`context_samples`: ``options.temporal_window`` samples on each side, up to
         twice that toward the middle near a shot's end): computed for the window, not written.
     measure : tuple of float
-        With the dentfair method and a window, the authored samples past those whose dent
-        half-width the window reads for the context's fixes (the context's own context): read,
-        neither fixed nor written (``runner._fix_tasks``).
+        With the dentfair method and a window, the authored samples past the fixed ones
+        (``times`` and ``context``) that their fixes read: the samples whose dent zone they
+        average (``zone_window`` on each side) and those whose half-widths the window reads
+        for these zones (``temporal_window`` on each side of them). Analysed, neither fixed
+        nor written (``runner._fix_tasks``).
     normals : str, optional
         The authored normals the writer turns with the fix (``"normals"`` or
         ``"primvars:normals"``, the one that wins); ``None``: none authored, or kept.
@@ -481,8 +484,14 @@ def plan_mesh(
     context = context_samples(list(samples), times, options.temporal_window, joins)
     measure: tuple[float, ...] = ()
     if options.method == "dentfair" and options.temporal_window > 0:
-        measure = context_samples(list(samples), [*times, *context], options.temporal_window,
-                                  joins)
+        # The fixed samples' zones are averaged over zone_window samples, each grown by the
+        # half-width read over the temporal window around it.
+        fixed = [*times, *context]
+        zoned = context_samples(list(samples), fixed, zone_window(options.temporal_window),
+                                joins)
+        measure = tuple(sorted({*zoned, *context_samples(list(samples), [*fixed, *zoned],
+                                                          options.temporal_window, joins)}
+                               - set(fixed)))
     return MeshPlan(
         path=path,
         n_points=n_points,
@@ -581,13 +590,15 @@ class FrameReader:
 
     def read(self, plan: MeshPlan, t: float | None) -> tuple[np.ndarray, np.ndarray]:
         """``(points (N, 3) float32, envelope (N,) float32)`` of ``plan``'s mesh at ``t``."""
-        prim = self.prim(plan.path)
-        pts = read_points(prim, t, plan.n_points, self.input_path)
+        pts = read_points(self.prim(plan.path), t, plan.n_points, self.input_path)
+        return pts, self.envelope(plan, t)
+
+    def envelope(self, plan: MeshPlan, t: float | None) -> np.ndarray:
+        """The envelope (N,) float32 of ``plan``'s mesh at ``t`` (read once if not sampled)."""
         if plan.envelope_varies:
-            env = read_envelope(prim, t, plan.n_points, self.input_path)
-        else:
-            env = self._static_env.get(plan.path)
-            if env is None:
-                env = read_envelope(prim, t, plan.n_points, self.input_path)
-                self._static_env[plan.path] = env
-        return pts, env
+            return read_envelope(self.prim(plan.path), t, plan.n_points, self.input_path)
+        env = self._static_env.get(plan.path)
+        if env is None:
+            env = read_envelope(self.prim(plan.path), t, plan.n_points, self.input_path)
+            self._static_env[plan.path] = env
+        return env

@@ -398,6 +398,28 @@ def test_frame_half_widths_read_what_the_fix_grows_its_zone_by(neck, monkeypatch
     assert not np.array_equal(fairer.fix(points, neck.envelope, moved).points, own.points)
 
 
+def test_frame_zone_grows_with_the_half_width_and_needs_a_fix_of_the_input(neck, monkeypatch):
+    """frame_zone reads the fix of the input's zone off the analysis: wider for a wider
+    half-width, and none where the frame is only fixed on a denoised copy."""
+    import dentfair_usd.core.fairing as fairing
+    from dentfair_usd.core.options import DentFairOptions
+
+    options = DentFairOptions(temporal_window=5)
+    regions = fairing.RegionCache(MeshTopology(len(neck.dented), neck.counts, neck.indices))
+    analysis = fairing.frame_analysis(neck.dented, neck.envelope, options, regions)
+    hw = analysis.half_widths[0]
+    zone = fairing.frame_zone(neck.envelope, analysis, hw, options, regions)
+    wide = fairing.frame_zone(neck.envelope, analysis, 1.5 * hw, options, regions)
+    assert zone.key == wide.key == regions.get(neck.envelope > 0).key
+    assert zone.membership.shape == (int((neck.envelope > 0).sum()),)
+    assert np.all(wide.membership >= zone.membership) and wide.membership.sum() > \
+        zone.membership.sum() + 1.0
+    monkeypatch.setattr(fairing, "noise_state", lambda *a, **k: (1.0, False))
+    noisy = fairing.frame_analysis(neck.dented, neck.envelope, options, regions)
+    assert noisy.clean is None
+    assert fairing.frame_zone(neck.envelope, noisy, hw, options, regions) is None
+
+
 def test_band_half_width_follows_the_erosion_count_without_steps():
     for w, erosions in ((3, 2), (5, 3), (9, 5), (15, 8)):
         adj = _chain(60)

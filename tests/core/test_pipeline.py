@@ -323,6 +323,38 @@ def test_fix_sequence_is_the_per_frame_fix_through_the_temporal_window():
                           np.stack([r.points for r in own]))
 
 
+def test_fix_sequence_averages_a_clean_frame_s_zone_over_the_window():
+    """On a clean shot each frame is fixed with its zone averaged over the window, each
+    sample's zone grown by its own half-width trend (DentFairer.zone, zone_average)."""
+    from dentfair_usd.core import cases
+    from dentfair_usd.core.temporal import (
+        filter_results,
+        half_width_trends,
+        zone_average,
+        zone_window,
+    )
+
+    case = cases.make_case("sphere_tri")
+    frames = case.dented[:7]
+    fairer = DentFairer(case.face_vertex_counts, case.face_vertex_indices, case.n_vertices,
+                        DentFairOptions(mode=case.mode, temporal_window=3))
+    got = fairer.fix_sequence(frames, case.envelope)
+    analyses = [fairer.analyse(d, case.envelope) for d in frames]
+    widths = half_width_trends([a.half_widths for a in analyses], 3)
+    zones = [fairer.zone(case.envelope, a, w) for a, w in zip(analyses, widths, strict=True)]
+    assert all(z is not None for z in zones) and zone_window(3) == 3
+    mean = [zone_average(zones, t, 3) for t in range(len(frames))]
+    per_frame = [fairer.fix(d, case.envelope, w, a, z)
+                 for d, w, a, z in zip(frames, widths, analyses, mean, strict=True)]
+    assert np.array_equal(got, filter_results(per_frame, 3))
+    # The frame's own zone handed back is its own fix; the average moves it.
+    own = [fairer.fix(d, case.envelope, w, a, z.membership)
+           for d, w, a, z in zip(frames, widths, analyses, zones, strict=True)]
+    assert all(np.array_equal(o.points, fairer.fix(d, case.envelope, w).points)
+               for o, d, w in zip(own, frames, widths, strict=True))
+    assert not np.array_equal(got, filter_results(own, 3))
+
+
 def test_soft_seeds_scale_the_fill_by_their_confidence(monkeypatch):
     """A denoised frame whose largest seed group is below NOISY_MIN_COMPONENT takes the
     groups down to NOISY_SOFT_COMPONENT, its fill scaled by their confidence."""

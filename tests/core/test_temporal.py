@@ -369,3 +369,17 @@ def test_half_width_trends_cut_the_window_at_the_run_s_ends_and_keep_each_path_a
     # One sample's, read off only its window's readings (what the job's first pass holds).
     assert half_widths_at(measured[1:6], 2, 2) == got[3]
     assert half_widths_at(measured, 7, 2) == got[7]
+
+
+def test_zone_average_weights_the_window_by_a_triangle_over_one_region():
+    m = [np.full(3, v) for v in (0.0, 1.0, 2.0, 3.0, 4.0)]
+    zones = [(7, m[0]), (7, m[1]), (7, m[2]), (8, m[3]), None]
+    # Weights 2, 3, 2 at t = 2 with half-width 2 (1 at the ends): sample 3 is another region,
+    # sample 4 has none; the others renormalised.
+    assert np.allclose(temporal.zone_average(zones, 2, 2), (1 * 0 + 2 * 1 + 3 * 2) / 6)
+    assert np.allclose(temporal.zone_average(zones, 0, 1), (2 * 0 + 1 * 1) / 3)
+    assert np.array_equal(temporal.zone_average(zones, 1, 0), m[1])
+    assert temporal.zone_average(zones, 4, 2) is None
+    assert np.array_equal(temporal.zone_average(zones, 3, 2), m[3])  # alone on its region
+    assert temporal.zone_window(5) == temporal.ZONE_WINDOW and temporal.zone_window(2) == 2
+    assert temporal.zone_window(0) == 0

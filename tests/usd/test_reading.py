@@ -244,6 +244,12 @@ def test_plan_names_the_temporal_window_context_and_stops_it_at_a_topology_chang
     (plan,) = plan_meshes(open_stage(path), frames=[1003.0],
                           overrides={"temporal_window": 2, "method": "taubin"})
     assert plan.measure == ()  # the baselines read no half-width
+    # In the middle of a longer shot: the context's zones are averaged over 2 samples on each
+    # side (zone_window(2)), each grown by the half-width read over 2 samples around it.
+    path = write_mesh_stage(tmp_path / "long.usda", frames=20)
+    (plan,) = plan_meshes(open_stage(path), frames=[1010.0], overrides={"temporal_window": 2})
+    assert plan.context == (1008.0, 1009.0, 1011.0, 1012.0)
+    assert plan.measure == (1004.0, 1005.0, 1006.0, 1007.0, 1013.0, 1014.0, 1015.0, 1016.0)
     # The topology changes at 1003 (and stays): the window of 1001-1002 ends before it.
     path = write_mesh_stage(tmp_path / "t.usda", topology_change=True)
     (plan,) = plan_meshes(open_stage(path), frames=[1001.0, 1002.0],

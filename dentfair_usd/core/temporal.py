@@ -84,8 +84,8 @@ TRIANGLE_RAMP = (4.5, 9.0)
 # and 1.10; 5: wavy_quad_10 0.043 -> 0.183 (the wave moves fast over 10 frames, and a wide
 # average holds the dent's own vertices); the zone of each sample grown by its own
 # half-width instead of its trend: at most 1.34. The zones of denoised regions are not
-# averaged (their fills are, over the whole window): on the baked-noise cases it moved the
-# jitter by -0.13 to -0.05 at residuals up to +0.03.
+# averaged (their fills are, over the whole window): on four baked-noise cases it moved the
+# jitter by -0.13 to +0.00 at residuals -0.01 to +0.03.
 ZONE_WINDOW = 4
 
 

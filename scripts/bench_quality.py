@@ -114,7 +114,7 @@ def core_runner(case: case_lib.DentCase, method: str) -> Runner:
         raise RuntimeError("DentFairer.fix and remove_dents disagree on frame 0")
 
     def run(d: np.ndarray, half_widths: tuple = (None, None), analysis: object = None,
-            zone: np.ndarray | None = None) -> FrameResult:
+            zone: object = None) -> FrameResult:
         return fairer.fix(d, case.envelope, half_widths, analysis, zone)
 
     run.analyse = lambda d: fairer.analyse(d, case.envelope)  # type: ignore[attr-defined]

@@ -536,7 +536,7 @@ def test_temporal_window_leaves_a_clean_mesh_as_each_frame_fixes_it(tmp_path):
     assert widths[2][0] is not None and widths[2][0] != fairer.half_widths(frames[2], env)[0]
     zones = [fairer.zone(env, a, w) for a, w in zip(analyses[:5], widths, strict=False)]
     zone = zone_average(zones, 2, 2)
-    assert not np.array_equal(zone, zones[2].membership)
+    assert not np.array_equal(zone.membership, zones[2].membership)
     own = fairer.fix(frames[2], env, widths[2], zone=zone).points.astype(np.float32)
     assert _samples(tmp_path / "b.usdc")[1003.0] == own.tobytes()
     assert win.stats[PRIM][0]["n_seeds"] == plain.stats[PRIM][2]["n_seeds"]

@@ -1605,7 +1605,7 @@ def dentfair_frame(
     left_handed: bool = False,
     half_widths: tuple[float | None, float | None] = (None, None),
     analysis: FrameAnalysis | None = None,
-    zone: np.ndarray | None = None,
+    zone: Zone | None = None,
 ) -> tuple[np.ndarray, int, np.ndarray | None, np.ndarray | None, bool]:
     """Remove dents from one frame with the seed's method (paper steps 1-7).
 
@@ -1624,10 +1624,10 @@ def dentfair_frame(
     analysis : FrameAnalysis, optional
         :func:`frame_analysis` of the same points and envelope: its noise test and steps 1-2
         are taken instead of computed again.
-    zone : (n_region,) float in [0, 1], optional
-        The dent's zone on the fix of the input in place of this frame's own
-        (:func:`dent_zone`'s membership): the temporal window's average of :func:`frame_zone`
-        (:func:`~dentfair_usd.core.temporal.zone_average`).
+    zone : Zone, optional
+        The dent's zone on the fix of the input in place of the one :func:`dent_zone` would
+        grow on this frame by ``half_widths[0]``: :func:`frame_zone`'s, or the temporal
+        window's average of it (:func:`~dentfair_usd.core.temporal.zone_average`).
 
     Returns
     -------
@@ -1868,7 +1868,9 @@ class Zone(NamedTuple):
     key: int
     """:attr:`Region.key` of the region it is read on: only zones of one region are averaged"""
     membership: np.ndarray
-    """(n_region,) float64 in [0, 1], :func:`dent_zone`'s"""
+    """(n_region,) float64 in [0, 1], :func:`dent_zone`'s (or the window's average of it)"""
+    sigma: float
+    """:func:`dent_zone`'s half-width in rings, which also sets the fill's hold length"""
 
 
 def frame_zone(
@@ -1903,21 +1905,21 @@ def frame_zone(
     ring = front_rings(sub.umbrella_rows, sub.umbrella_indices, region.vertices.size,
                        found.seeds)
     ks, sign, spread = _zone_curvature(found, region, options, False)
-    membership, _ = dent_zone(ring[:nr], ks, region.region_adjacency, found.seeds, sign,
-                              options.zone_width, background_spread=spread,
-                              half_width=half_width)
-    return Zone(region.key, membership)
+    membership, sigma = dent_zone(ring[:nr], ks, region.region_adjacency, found.seeds, sign,
+                                  options.zone_width, background_spread=spread,
+                                  half_width=half_width)
+    return Zone(region.key, membership, sigma)
 
 
 def _fix_frame(
     points: np.ndarray, envelope: np.ndarray, options: DentFairOptions, regions: RegionCache,
     left_handed: bool, denoised: bool, normals: np.ndarray, half_width: float | None = None,
-    state: PathState | None = None, zone: np.ndarray | None = None,
+    state: PathState | None = None, zone: Zone | None = None,
 ) -> tuple[np.ndarray, int, np.ndarray | None, np.ndarray | None]:
     """:func:`dentfair_frame` on the input (``denoised`` False) or on a denoised copy;
     ``normals`` are the region's unit vertex normals of ``points``; ``half_width`` is
     :func:`dent_zone`'s; ``state`` holds steps 1-2 where :func:`frame_analysis` computed them;
-    ``zone`` ((n_region,) float) replaces the membership :func:`dent_zone` gives."""
+    ``zone`` is taken instead of :func:`dent_zone`'s (:func:`frame_zone`)."""
     input_normals = normals
     seeded = _seed_frame(points, envelope, options, regions, left_handed, denoised, normals,
                          state)
@@ -1961,13 +1963,14 @@ def _fix_frame(
     coherence = np.abs(field)
 
     # The unknowns: the dent's zone inside the region.
-    ks, sign, spread = _zone_curvature(found, region, options, denoised)
     membership = np.zeros(m)
-    membership[:nr], sigma = dent_zone(ring[:nr], ks, region.region_adjacency, seeds, sign,
-                                       options.zone_width, denoised=denoised,
-                                       background_spread=spread, half_width=half_width)
-    if zone is not None:  # the temporal window's average of the zone (sigma still sets the
-        membership[:nr] = zone  # hold's length)
+    if zone is not None:
+        membership[:nr], sigma = zone.membership, zone.sigma
+    else:
+        ks, sign, spread = _zone_curvature(found, region, options, denoised)
+        membership[:nr], sigma = dent_zone(ring[:nr], ks, region.region_adjacency, seeds, sign,
+                                           options.zone_width, denoised=denoised,
+                                           background_spread=spread, half_width=half_width)
     free, hold = zone_hold(membership)
 
     # Step 6: anisotropic relaxation.

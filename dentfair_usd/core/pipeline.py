@@ -124,7 +124,7 @@ class DentFairer:
     def fix(self, points: np.ndarray, envelope: np.ndarray,
             half_widths: tuple[float | None, float | None] = (None, None),
             analysis: FrameAnalysis | None = None,
-            zone: np.ndarray | None = None) -> FrameResult:
+            zone: Zone | None = None) -> FrameResult:
         """Remove dents from one frame.
 
         Parameters
@@ -137,9 +137,9 @@ class DentFairer:
             trend of :meth:`half_widths` (:func:`~dentfair_usd.core.temporal.half_width_trends`).
         analysis : FrameAnalysis, optional
             :meth:`analyse` of the same points and envelope, whose steps it does not repeat.
-        zone : (R,) float in [0, 1], optional
-            The dent's zone on the fix of the input, over the R painted vertices, in place of
-            this frame's own: the temporal window's average of :meth:`zone`
+        zone : Zone, optional
+            The dent's zone on the fix of the input in place of the one it would grow with
+            ``half_widths``: :meth:`zone`'s, or the temporal window's average of it
             (:func:`~dentfair_usd.core.temporal.zone_average`).
 
         Returns

@@ -539,10 +539,11 @@ def zone_window(half_width: int) -> int:
     return min(ZONE_WINDOW, int(half_width))
 
 
-def zone_average(zones: Sequence, t: int, half_width: int) -> np.ndarray | None:
-    """The dent's zone at sample ``t`` of a run of consecutive samples: the triangle-weighted
-    average (weights ``half_width + 1 - |j|``, renormalised over the samples that have one) of
-    the zones within ``half_width`` of it that were read on the same region as its own.
+def zone_average(zones: Sequence, t: int, half_width: int):  # noqa: ANN201 (zones[t]'s type)
+    """The dent's zone at sample ``t`` of a run of consecutive samples: its own, with its
+    membership replaced by the triangle-weighted average (weights ``half_width + 1 - |j|``,
+    renormalised over the samples that have one) of the memberships of the zones within
+    ``half_width`` of it that were read on the same region as its own.
 
     Each frame's zone (the membership of :func:`~dentfair_usd.core.fairing.dent_zone`) is
     continuous in the input, but steep: it follows the mesh's pattern under the curvature as
@@ -550,7 +551,7 @@ def zone_average(zones: Sequence, t: int, half_width: int) -> np.ndarray | None:
 
     Parameters
     ----------
-    zones : (F,) sequence of (key, membership) or None
+    zones : (F,) sequence of named tuples with ``key`` and ``membership``, or None
         Per sample, e.g. :func:`~dentfair_usd.core.fairing.frame_zone`: a key naming the
         region and the (R,) membership; only those within ``half_width`` of ``t`` are read.
     t : int
@@ -558,21 +559,22 @@ def zone_average(zones: Sequence, t: int, half_width: int) -> np.ndarray | None:
 
     Returns
     -------
-    (R,) float64, or None where sample ``t`` has no zone.
+    ``zones[t]`` with the (R,) float64 average as its membership, or None where sample ``t``
+    has no zone.
     """
     own = zones[t]
     if own is None:
         return None
-    key, mine = own
+    mine = own.membership
     total = np.zeros(np.shape(mine), dtype=np.float64)
     weight = 0.0
     for j in range(max(0, t - half_width), min(len(zones), t + half_width + 1)):
         z = zones[j]
-        if z is not None and z[0] == key and np.shape(z[1]) == np.shape(mine):
+        if z is not None and z.key == own.key and np.shape(z.membership) == np.shape(mine):
             w = float(half_width + 1 - abs(j - t))
-            total += w * np.asarray(z[1], dtype=np.float64)
+            total += w * np.asarray(z.membership, dtype=np.float64)
             weight += w
-    return total / weight
+    return own._replace(membership=total / weight)
 
 
 def _same_rows(a: np.ndarray | None, b: np.ndarray | None) -> bool:

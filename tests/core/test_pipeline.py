@@ -348,7 +348,7 @@ def test_fix_sequence_averages_a_clean_frame_s_zone_over_the_window():
                  for d, w, a, z in zip(frames, widths, analyses, mean, strict=True)]
     assert np.array_equal(got, filter_results(per_frame, 3))
     # The frame's own zone handed back is its own fix; the average moves it.
-    own = [fairer.fix(d, case.envelope, w, a, z.membership)
+    own = [fairer.fix(d, case.envelope, w, a, z)
            for d, w, a, z in zip(frames, widths, analyses, zones, strict=True)]
     assert all(np.array_equal(o.points, fairer.fix(d, case.envelope, w).points)
                for o, d, w in zip(own, frames, widths, strict=True))

@@ -372,14 +372,19 @@ def test_half_width_trends_cut_the_window_at_the_run_s_ends_and_keep_each_path_a
 
 
 def test_zone_average_weights_the_window_by_a_triangle_over_one_region():
+    from dentfair_usd.core.fairing import Zone
+
     m = [np.full(3, v) for v in (0.0, 1.0, 2.0, 3.0, 4.0)]
-    zones = [(7, m[0]), (7, m[1]), (7, m[2]), (8, m[3]), None]
+    zones = [Zone(7, m[0], 2.0), Zone(7, m[1], 2.1), Zone(7, m[2], 2.2), Zone(8, m[3], 2.3),
+             None]
     # Weights 2, 3, 2 at t = 2 with half-width 2 (1 at the ends): sample 3 is another region,
-    # sample 4 has none; the others renormalised.
-    assert np.allclose(temporal.zone_average(zones, 2, 2), (1 * 0 + 2 * 1 + 3 * 2) / 6)
-    assert np.allclose(temporal.zone_average(zones, 0, 1), (2 * 0 + 1 * 1) / 3)
-    assert np.array_equal(temporal.zone_average(zones, 1, 0), m[1])
+    # sample 4 has none; the others renormalised. The rest of the zone is the sample's own.
+    mean = temporal.zone_average(zones, 2, 2)
+    assert np.allclose(mean.membership, (1 * 0 + 2 * 1 + 3 * 2) / 6)
+    assert (mean.key, mean.sigma) == (7, 2.2)
+    assert np.allclose(temporal.zone_average(zones, 0, 1).membership, (2 * 0 + 1 * 1) / 3)
+    assert np.array_equal(temporal.zone_average(zones, 1, 0).membership, m[1])
     assert temporal.zone_average(zones, 4, 2) is None
-    assert np.array_equal(temporal.zone_average(zones, 3, 2), m[3])  # alone on its region
+    assert np.array_equal(temporal.zone_average(zones, 3, 2).membership, m[3])  # alone
     assert temporal.zone_window(5) == temporal.ZONE_WINDOW and temporal.zone_window(2) == 2
     assert temporal.zone_window(0) == 0

@@ -420,6 +420,20 @@ def test_frame_zone_grows_with_the_half_width_and_needs_a_fix_of_the_input(neck,
     assert fairing.frame_zone(neck.envelope, noisy, hw, options, regions) is None
 
 
+def test_region_key_names_the_painted_vertices_alike_in_every_cache(neck):
+    """Zones are averaged only over one region: its key is a checksum of its vertices, the
+    same in another cache (another process), another for another support."""
+    import dentfair_usd.core.fairing as fairing
+
+    topo = MeshTopology(len(neck.dented), neck.counts, neck.indices)
+    mask = neck.envelope > 0
+    other = mask.copy()
+    other[np.flatnonzero(mask)[0]] = False
+    a, b = fairing.RegionCache(topo), fairing.RegionCache(topo)
+    assert a.get(mask).key == b.get(mask).key == fairing.Region(topo, mask).key
+    assert a.get(other).key != a.get(mask).key
+
+
 def test_band_half_width_follows_the_erosion_count_without_steps():
     for w, erosions in ((3, 2), (5, 3), (9, 5), (15, 8)):
         adj = _chain(60)

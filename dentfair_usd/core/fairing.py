@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import zlib
 from collections import OrderedDict
+from functools import cached_property
 from typing import NamedTuple
 
 import numpy as np
@@ -30,7 +31,7 @@ from .directions import (
     propagate_directions,
     relax_directions,
 )
-from .linalg import factor_spd
+from .linalg import factor_spd, fiedler_vector
 from .normals import vertex_normals
 from .options import DentFairOptions
 from .seeds import (
@@ -138,6 +139,26 @@ class Region:
         self.graph = UmbrellaGraph(self.region_adjacency)
         # Factors are built on first use, once per smoothing length of its grid.
         self.smoother = GraphSmoother(self.region_adjacency, BACKGROUND_LENGTH)
+
+    @cached_property
+    def fiedler(self) -> np.ndarray | None:
+        """(M,) the Fiedler vector of the local umbrella graph (:func:`fiedler_vector`),
+        whose order on a system's unknowns is the fill's candidate banded ordering; computed
+        on first use, once per region (0.23 s on the speed benchmark's 11.6k local vertices),
+        and None above ``SPECTRAL_MAX_VERTICES`` (the systems go to SuperLU there anyway)."""
+        t = self.topology
+        if t.n_vertices > SPECTRAL_MAX_VERTICES:
+            return None
+        return fiedler_vector(sp.csr_matrix((np.ones(t.umbrella_rows.size),
+                                             (t.umbrella_rows, t.umbrella_indices)),
+                                            shape=(t.n_vertices, t.n_vertices)))
+
+
+# Regions up to this many local vertices get a spectral candidate ordering for their banded
+# factorizations (Region.fiedler). On the speed benchmark's zone (9.5k unknowns of a band
+# that wraps around a cylinder) it narrows the order-2 system's band from 184 (reverse
+# Cuthill-McKee, whose fronts hold two cross-sections and run diagonally) to 114.
+SPECTRAL_MAX_VERTICES = 60_000
 
 
 def _face_ring(topo: MeshTopology, mask: np.ndarray) -> np.ndarray:
@@ -361,7 +382,7 @@ def fem_pattern(triangles: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray, 
 
 def solve_fairing(
     stiffness: sp.csr_matrix, mass: np.ndarray, points: np.ndarray, free: np.ndarray,
-    order: int = 2, hold: np.ndarray | None = None,
+    order: int = 2, hold: np.ndarray | None = None, key: np.ndarray | None = None,
 ) -> np.ndarray:
     """Converged anisotropic fairing: ``(K (M^-1 K)^(order-1) x)_U = 0``, others held.
 
@@ -384,6 +405,8 @@ def solve_fairing(
         Adds ``sum_i hold_i |x_i - p_i|^2`` to the fairing energy, pulling free vertices
         toward ``points`` (0 leaves a vertex free). In the system's units: vertex area over
         length to the power ``2 order`` (see :func:`converged_fill`).
+    key : (M,) float, optional
+        A candidate banded ordering by value (:attr:`Region.fiedler`; :func:`factor_spd`).
 
     Returns
     -------
@@ -399,7 +422,7 @@ def solve_fairing(
         system = system.tocsr()
     w = np.zeros(int(free.sum())) if hold is None else hold[free]
     b = w[:, None] * points[free] - system[:, ~free] @ points[~free]
-    x = factor_spd(system[:, free] + sp.diags(w)).solve(b)
+    x = factor_spd(system[:, free] + sp.diags(w), None if key is None else key[free]).solve(b)
     out = np.array(points, dtype=np.float64)
     out[free] = x
     return out
@@ -420,6 +443,7 @@ def curvature_fill(
     pattern: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     mean_curvature: np.ndarray | None = None,
     hold: np.ndarray | None = None,
+    key: np.ndarray | None = None,
 ) -> np.ndarray:
     """Fill the dent to the surrounding *curvature*: a rest-curvature anisotropic fairing.
 
@@ -466,6 +490,8 @@ def curvature_fill(
     hold : (M,) float >= 0, optional
         As for :func:`solve_fairing` (order 1); a held vertex is also pulled toward its own
         ``(eta, tau)`` in their harmonic interpolation.
+    key : (M,) float, optional
+        As for :func:`solve_fairing`.
 
     Returns
     -------
@@ -499,7 +525,7 @@ def curvature_fill(
     w = np.zeros(int(free.sum())) if hold is None else hold[free]
     for _ in range(int(metric_passes) + 1):
         k_u = k[free]
-        lu = factor_spd(k_u[:, free] + sp.diags(w))
+        lu = factor_spd(k_u[:, free] + sp.diags(w), None if key is None else key[free])
         k_uf = k_u[:, fixed]
         # Harmonic interpolation of (eta, tau).
         carried = lu.solve(w[:, None] * values[free] - k_uf @ boundary)
@@ -1432,17 +1458,18 @@ def converged_fill(
     """
     sub, tris, tri_w, pat = (region.topology, region.fem_triangles, region.fem_weights,
                              region.fem_pattern)
+    key = region.fiedler  # a candidate banded ordering of each system's unknowns
     grads = FaceGradients(points, tris, tri_w, pat)
     stiff, mass = grads.stiffness(tensors), grads.mass
     rel = np.zeros(len(points)) if hold is None else np.asarray(hold, dtype=np.float64)
     hold1, hold2 = rel * mass / length**2, rel * mass / length**4  # for systems of order 1, 2
     if fill == "curvature":
         return Fill(curvature_fill(stiff, mass, points, free, sub, tensors, tris, tri_w,
-                                   pattern=pat, hold=hold1))
+                                   pattern=pat, hold=hold1, key=key))
     if fill != "auto":
-        return Fill(solve_fairing(stiff, mass, points, free, 1, hold1) if fill == "chord"
-                    else solve_fairing(stiff, mass, points, free, 2, hold2))
-    candidates = [solve_fairing(stiff, mass, points, free, 2, hold2)]
+        return Fill(solve_fairing(stiff, mass, points, free, 1, hold1, key) if fill == "chord"
+                    else solve_fairing(stiff, mass, points, free, 2, hold2, key))
+    candidates = [solve_fairing(stiff, mass, points, free, 2, hold2, key)]
     if surface_curvature is not None:
         # The test reads the fill's curvature off its cotangent Laplacian: a fraction of the
         # cost of the judge's quadric fit, and it separates better (see EVEN_FILL).
@@ -1453,7 +1480,7 @@ def converged_fill(
             return Fill(fill0, n_fill0)
     iso = diffusion_tensors(np.zeros_like(normals), np.zeros(len(points)), normals, 1.0)
     k_iso = grads.stiffness(iso)
-    candidates.append(solve_fairing(k_iso, mass, points, free, 2, hold2))
+    candidates.append(solve_fairing(k_iso, mass, points, free, 2, hold2, key))
     bound = move_bound(candidates, reference, free)
     scores = fill_scores(candidates, reference, sub, free, bound)
     if scores[1] < scores[0]:
@@ -1474,9 +1501,9 @@ def converged_fill(
             fitted[coupled] = 0.5 * (k1 + k2)
         candidates += [
             curvature_fill(k_iso, mass, points, free, sub, iso, tris, tri_w, pattern=pat,
-                           hold=hold1),
+                           hold=hold1, key=key),
             curvature_fill(k_iso, mass, points, free, sub, iso, tris, tri_w, pattern=pat,
-                           mean_curvature=fitted, hold=hold1),
+                           mean_curvature=fitted, hold=hold1, key=key),
         ]
         triharmonic = None
         if np.std(fitted[coupled]) * length > VARYING_CURVATURE:
@@ -1491,7 +1518,7 @@ def converged_fill(
             if inner.any():
                 triharmonic = len(candidates)
                 candidates.append(solve_fairing(k_iso, mass, points, inner, 3,
-                                                rel * mass / length**6))
+                                                rel * mass / length**6, key))
         scores += fill_scores(candidates[2:], reference, sub, free, bound)
         if triharmonic is not None:  # it must be clearly the more even
             scores[triharmonic] *= 1.0 + HIGHER_ORDER_MARGIN

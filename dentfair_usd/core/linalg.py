@@ -28,7 +28,8 @@ import scipy.sparse.linalg as spla
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 from threadpoolctl import ThreadpoolController
 
-__all__ = ["BandedCholesky", "banded_cholesky", "factor_spd", "solve_spd_batch"]
+__all__ = ["BandedCholesky", "banded_cholesky", "factor_spd", "fiedler_vector",
+           "solve_spd_batch"]
 
 # A banded factorization costs about ``n bw^2`` against about ``n^1.5`` for a 2-D pattern's
 # nested ordering; measured on order-2 fairing systems of 0.9k-20k unknowns (grids of aspect
@@ -73,10 +74,10 @@ class BandedCholesky:
         return x
 
 
-def _ordered_band(matrix: sp.csr_matrix
+def _ordered_band(matrix: sp.csr_matrix, perm: np.ndarray | None = None
                   ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray], int]:
-    """The reverse Cuthill-McKee ordering, the lower triangle's entries renumbered by it
-    (rows, columns, values), and its bandwidth.
+    """The reverse Cuthill-McKee ordering (or ``perm``), the lower triangle's entries
+    renumbered by it (rows, columns, values), and its bandwidth.
 
     The entries are renumbered rather than the matrix permuted twice and cut, and a matrix
     that goes to SuperLU is not permuted at all. On the speed benchmark's order-2 systems
@@ -87,7 +88,8 @@ def _ordered_band(matrix: sp.csr_matrix
     if n == 0:  # RCM needs a vertex
         empty = np.zeros(0, dtype=np.int64)
         return np.zeros(0, dtype=np.int32), (empty, empty, np.zeros(0)), 0
-    perm = reverse_cuthill_mckee(matrix, symmetric_mode=True)
+    if perm is None:
+        perm = reverse_cuthill_mckee(matrix, symmetric_mode=True)
     pos = np.empty(n, dtype=np.int64)
     pos[perm] = np.arange(n)
     coo = matrix.tocoo()
@@ -131,10 +133,12 @@ def _factor_band(perm: np.ndarray, lower: tuple[np.ndarray, np.ndarray, np.ndarr
     return BandedCholesky(factor, perm)
 
 
-def factor_spd(matrix: sp.spmatrix) -> BandedCholesky | spla.SuperLU:
+def factor_spd(matrix: sp.spmatrix, key: np.ndarray | None = None
+               ) -> BandedCholesky | spla.SuperLU:
     """Factor a sparse symmetric positive definite matrix, by the cheaper method for its shape.
 
-    A banded Cholesky where the reverse Cuthill-McKee bandwidth ``bw`` is below
+    A banded Cholesky where the bandwidth ``bw`` of the reverse Cuthill-McKee ordering, or of
+    the order of ``key`` where that is narrower, is below
     ``sqrt(BANDED_LIMIT) n^(1/4)`` (and the band fits in ``BANDED_MAX_BYTES``); otherwise
     SuperLU in symmetric mode: minimum degree on ``A + A^T`` and the diagonal as pivots (an SPD
     matrix needs no pivoting; on the speed benchmark's zone that factors in 37-65 ms against
@@ -145,6 +149,9 @@ def factor_spd(matrix: sp.spmatrix) -> BandedCholesky | spla.SuperLU:
     Parameters
     ----------
     matrix : (n, n) sparse, symmetric positive definite
+    key : (n,) float, optional
+        A value per unknown whose order is a candidate banded ordering, e.g. the region's
+        :func:`fiedler_vector` on the unknowns.
 
     Returns
     -------
@@ -154,6 +161,10 @@ def factor_spd(matrix: sp.spmatrix) -> BandedCholesky | spla.SuperLU:
     csr = sp.csr_matrix(matrix)
     n = csr.shape[0]
     perm, lower, bw = _ordered_band(csr)
+    if key is not None and n > 0:
+        other = _ordered_band(csr, np.argsort(key, kind="stable"))
+        if other[2] < bw:
+            perm, lower, bw = other
     if bw * bw <= BANDED_LIMIT * np.sqrt(n) and (bw + 1) * n * 8 <= BANDED_MAX_BYTES:
         try:
             return _factor_band(perm, lower, bw)
@@ -161,6 +172,40 @@ def factor_spd(matrix: sp.spmatrix) -> BandedCholesky | spla.SuperLU:
             pass
     return spla.splu(csr.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                      options={"SymmetricMode": True})
+
+
+def fiedler_vector(adjacency: sp.spmatrix) -> np.ndarray | None:
+    """The eigenvector of the graph Laplacian's second smallest eigenvalue (the Fiedler
+    vector): sorted by it, a band's or a patch's vertices run along its length, so the order
+    is a narrower band than reverse Cuthill-McKee's where the graph wraps around (the speed
+    benchmark's zone: 114 against 184) or its fronts run diagonally.
+
+    Computed by shift-invert Lanczos from a fixed start vector on one BLAS thread, so it is
+    the same in every process; None where it does not converge.
+
+    Parameters
+    ----------
+    adjacency : (m, m) sparse, symmetric pattern (values ignored)
+
+    Returns
+    -------
+    (m,) float64 or None
+    """
+    m = adjacency.shape[0]
+    if m < 3:
+        return None
+    g = sp.csr_matrix(adjacency, dtype=np.float64, copy=True)  # the caller's values stay
+    g.data[:] = 1.0
+    g = ((g + g.T) > 0).astype(np.float64)
+    lap = (sp.diags(np.asarray(g.sum(axis=1)).ravel()) - g).tocsc()
+    try:
+        with _blas().limit(limits=1, user_api="blas"):
+            # Shifted below the spectrum (the Laplacian is singular): a well-posed factor.
+            w, v = spla.eigsh(lap, k=2, sigma=-1e-6, which="LM",
+                              v0=np.linspace(-1.0, 1.0, m))
+    except (spla.ArpackNoConvergence, RuntimeError):
+        return None
+    return v[:, int(np.argmax(w))]
 
 
 def solve_spd_batch(a: np.ndarray, b: np.ndarray) -> np.ndarray:

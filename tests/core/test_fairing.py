@@ -952,9 +952,9 @@ def test_auto_builds_the_triharmonic_fill_only_where_the_curvature_varies(
     orders = []
     original = fairing_module.solve_fairing
 
-    def recording(stiffness, mass, points, free, order=2, hold=None):
+    def recording(stiffness, mass, points, free, order=2, hold=None, key=None):
         orders.append(order)
-        return original(stiffness, mass, points, free, order, hold)
+        return original(stiffness, mass, points, free, order, hold, key)
 
     monkeypatch.setattr(fairing_module, "solve_fairing", recording)
     case = cases.make_case(case_name)
@@ -1035,9 +1035,9 @@ def test_auto_keeps_an_evenly_curved_anisotropic_fill_as_the_judge_would(monkeyp
         calls.append(args)
         return fill(*args)
 
-    def recording_solve(stiffness, mass, points, free, order=2, hold=None):
+    def recording_solve(stiffness, mass, points, free, order=2, hold=None, key=None):
         orders.append(order)
-        return solve(stiffness, mass, points, free, order, hold)
+        return solve(stiffness, mass, points, free, order, hold, key)
 
     monkeypatch.setattr(fairing_module, "converged_fill", recording_fill)
     monkeypatch.setattr(fairing_module, "solve_fairing", recording_solve)
@@ -1094,8 +1094,8 @@ def test_auto_keeps_the_triharmonic_fill_only_when_clearly_more_even(monkeypatch
     fills, kept_fill = {}, []
     solve, fill = fairing_module.solve_fairing, fairing_module.converged_fill
 
-    def recording_solve(stiffness, mass, points, free, order=2, hold=None):
-        out = solve(stiffness, mass, points, free, order, hold)
+    def recording_solve(stiffness, mass, points, free, order=2, hold=None, key=None):
+        out = solve(stiffness, mass, points, free, order, hold, key)
         fills["triharmonic" if order == 3 else
               "isotropic" if "anisotropic" in fills else "anisotropic"] = out
         return out

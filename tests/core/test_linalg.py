@@ -7,6 +7,7 @@ from dentfair_usd.core.linalg import (
     BandedCholesky,
     banded_cholesky,
     factor_spd,
+    fiedler_vector,
     solve_spd_batch,
 )
 
@@ -133,3 +134,35 @@ def test_banded_cholesky_sums_duplicate_entries():
     b = np.random.default_rng(4).random(a.shape[0])
     np.testing.assert_allclose(banded_cholesky(dup).solve(b), spla.spsolve(a.tocsc(), b),
                                rtol=1e-9, atol=1e-12)
+
+
+def test_a_fiedler_key_narrows_the_band_of_a_strip_that_wraps_around():
+    """On a periodic strip (a band around a cylinder) reverse Cuthill-McKee's fronts hold two
+    cross-sections; the Fiedler vector's order runs along the strip: a narrower band, the
+    same solution. A key whose order is worse is not taken."""
+    from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+    a = _grid_bilaplacian(120, 8, periodic=True)
+    before = a.copy()
+    key = fiedler_vector(a)
+    assert key is not None and key.shape == (a.shape[0],)
+    assert (a != before).nnz == 0  # only the pattern is read
+
+    def bandwidth(order):
+        pos = np.empty(a.shape[0], dtype=np.int64)
+        pos[order] = np.arange(a.shape[0])
+        c = a.tocoo()
+        return int(np.abs(pos[c.row] - pos[c.col]).max())
+
+    rcm = bandwidth(reverse_cuthill_mckee(a, symmetric_mode=True))
+    assert bandwidth(np.argsort(key, kind="stable")) < 0.8 * rcm
+    b = np.random.default_rng(3).normal(size=(a.shape[0], 3))
+    with_key, plain = factor_spd(a, key), factor_spd(a)
+    assert isinstance(with_key, BandedCholesky) and with_key.factor.shape[0] - 1 < 0.8 * rcm
+    assert plain.factor.shape[0] - 1 == rcm
+    assert np.allclose(with_key.solve(b), plain.solve(b), rtol=1e-9, atol=1e-12)
+    worse = factor_spd(a, np.random.default_rng(4).normal(size=a.shape[0]))
+    assert worse.factor.shape[0] - 1 == rcm and np.array_equal(worse.solve(b), plain.solve(b))
+    # The same vector in every call (a fixed start vector), none for a graph too small.
+    assert np.array_equal(fiedler_vector(a), key)
+    assert fiedler_vector(sp.eye(2, format="csr")) is None

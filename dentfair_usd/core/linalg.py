@@ -2,8 +2,10 @@
 batches of small dense systems (:func:`solve_spd_batch`, the curvature fits' normal equations).
 
 The fairing's systems change every frame (their values with the points, their pattern with
-the zone), so nothing here is cached: each call orders and factors afresh. Two factorizations,
-chosen by the matrix's shape after a reverse Cuthill-McKee ordering:
+the zone), so nothing here is cached: each call orders and factors afresh (the caller may
+hand in a per-region key whose order is a second candidate ordering: the region's
+:func:`fiedler_vector`, computed once). Two factorizations, chosen by the matrix's shape after
+a reverse Cuthill-McKee ordering (or the key's, where its band is narrower):
 
 - a dense banded Cholesky (LAPACK ``pbtrf`` through :func:`scipy.linalg.cholesky_banded`)
   where the ordered bandwidth is narrow for the size, as on a dent's zone, a band or patch

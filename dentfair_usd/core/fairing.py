@@ -144,7 +144,7 @@ class Region:
     def fiedler(self) -> np.ndarray | None:
         """(M,) the Fiedler vector of the local umbrella graph (:func:`fiedler_vector`),
         whose order on a system's unknowns is the fill's candidate banded ordering; computed
-        on first use, once per region (0.23 s on the speed benchmark's 11.6k local vertices),
+        on first use, once per region (0.16-0.51 s on the speed benchmark's 11.6k local vertices),
         and None above ``SPECTRAL_MAX_VERTICES`` (the systems go to SuperLU there anyway)."""
         t = self.topology
         if t.n_vertices > SPECTRAL_MAX_VERTICES:

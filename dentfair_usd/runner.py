@@ -4,9 +4,10 @@ Frames go to workers (this process and spawned children) that each open the stag
 (USD objects do not pickle), build one :class:`~dentfair_usd.core.DentFairer` per mesh and
 reuse it for every frame they get. Results come back as float32 arrays and are written by one
 writer in frame order, so the output does not depend on the number of workers. With dentfair's
-temporal window a first pass (:func:`measure_frame`) runs ``K`` samples ahead of the fixes on
-the same workers: each fix takes the dent's half-width read over its window and its own
-frame's analysis from it (:func:`_fix_tasks`). This module
+temporal window a first pass (:func:`measure_frame`) runs ``K + KZ`` samples ahead of the
+fixes on the same workers: each fix takes the dent's half-width read over its window, its own
+frame's analysis and, on a clean region, its zone averaged over ``KZ`` samples on each side,
+read here from the analyses (:func:`zone_of`, :func:`_fix_tasks`). This module
 imports no ``pxr`` at import time: a spawned worker must set ``PXR_WORK_THREAD_LIMIT`` before
 ``pxr`` loads.
 """
@@ -602,7 +603,7 @@ def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None
     measured = -1  # the index in first_times analysed up to
     widths: dict[str, dict[float | None, HalfWidths]] = {p.path: {} for p in reading}
     fixed = {(p.path, t) for p in reading for t in (*p.times, *p.context)}
-    zoned = set()  # the samples whose zone a fix averages
+    zoned = set()  # the samples whose zone a fix averages: the fixed ones and their neighbours
     for plan in reading:
         ts, kz = samples[plan.path], zone_window(plan.options.temporal_window)
         for t in (*plan.times, *plan.context):
@@ -628,7 +629,7 @@ def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None
             measured = index[at]
             for path, analysis in outputs:
                 widths[path][at] = (None, None) if analysis is None else analysis.half_widths
-                if (path, at) in fixed or (path, at) in zoned:
+                if (path, at) in zoned:  # every fixed sample is in its own window
                     kept[path, at] = analysis
         first = {}
         for plan in mine:

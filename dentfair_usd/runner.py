@@ -459,34 +459,45 @@ def _shared(tasks: Iterable[Task], submit: Callable[[Task], Any], compute: Calla
 
     Each ready child (``ready()`` of the ``children``) is kept ``ahead`` tasks deep through
     ``submit`` (which returns a future); between top-ups this process takes the next task
-    itself with ``compute``. A child still starting is given one task, queued, so it starts
-    on it as soon as its imports are done rather than when this process next looks up from a
-    frame (the first frame, with the mesh's set-up, takes about 0.6 s on the speed
-    benchmark: the child had sat idle that long). At most ``limit`` results are held,
-    whatever the length of the shot. An error is raised when its task's turn comes, so the
-    first bad frame is the one reported.
+    itself with ``compute``, unless the children have room again once it is made (making a
+    fix task can run first-pass tasks here: on the speed benchmark's 2 workers the child
+    then sat idle 0.32-0.74 s of a run, 0.19-0.30 s since). A child still starting is given
+    one task, queued, so it starts on it as soon as its imports are done rather than when
+    this process next looks up from a frame (the first frame, with the mesh's set-up, takes
+    about 0.6 s on the speed benchmark: the child had sat idle that long). At most ``limit``
+    results are held, whatever the length of the shot. An error is raised when its task's
+    turn comes, so the first bad frame is the one reported.
     """
     pending: deque = deque()
     it = iter(tasks)
     left = True
+
+    def room() -> bool:
+        """Whether the children hold fewer tasks than they should."""
+        busy = sum(not p.done() for p in pending)  # a _Computed is always done
+        up = ready()
+        return busy < ahead * up + max(children - up, 0)
+
     try:
         while True:
             while pending and pending[0].done():
                 yield pending.popleft().result()
             if left:
-                busy = sum(not p.done() for p in pending)  # a _Computed is always done
-                up = ready()
-                while busy < ahead * up + max(children - up, 0) and len(pending) < limit:
+                while room() and len(pending) < limit:
                     task = next(it, None)
                     if task is None:
                         left = False
                         break
                     pending.append(submit(task))
-                    busy += 1
             if left and len(pending) < limit:
                 task = next(it, None)
                 if task is None:
                     left = False
+                elif room():
+                    # Making the task took a while (it pulled another stream whose tasks ran
+                    # here) and the children ran dry meanwhile: theirs, not this process's.
+                    pending.append(submit(task))
+                    continue
                 else:
                     pending.append(_Computed(compute, task))
                     left = pending[-1].error is None  # after an error, only drain

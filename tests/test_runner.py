@@ -594,3 +594,34 @@ def test_shared_queues_one_task_for_a_starting_child():
     assert who[0] == "child"  # queued while the child starts
     assert [who[t] for t in (1, 2, 3, 4)] == ["here"] * 4  # one task only until it is ready
     assert list(who.values()).count("child") > 1  # then it is topped up
+
+
+def test_shared_gives_the_children_a_task_made_while_they_ran_dry():
+    # Making a task can take long (a fix task pulls the first pass, whose tasks may run in
+    # this process): if the children finished what they held meanwhile, that task is theirs.
+    futures, who = [], {}
+
+    class Held(_Later):  # done only once the task after it has been made
+        def done(self):
+            return self.polls < 0
+
+    def submit(task):
+        who[task] = "child"
+        futures.append(Held(task, 0))
+        return futures[-1]
+
+    def compute(task):
+        who[task] = "here"
+        return task
+
+    def tasks():
+        for t in range(8):
+            if t == 5:  # a slow one: the children's tasks finish while it is made
+                for f in futures:
+                    f.polls = -1
+            yield t
+
+    out = list(_shared(tasks(), submit, compute, lambda: 1, ahead=2, limit=8, children=1))
+    assert out == list(range(8))
+    assert [who[t] for t in range(5)] == ["child", "child", "here", "here", "here"]
+    assert who[5] == "child"  # the old rule computed it here, the children idle

@@ -113,9 +113,10 @@ def _on_sigterm(signum: int, frame: Any) -> None:
 
 
 def _run(fn: Callable[[], Any]) -> Any:
-    """Map errors to exit codes: input error -> 2, anything else -> 1; SIGTERM -> 143 and
-    Ctrl-C -> 130, each after the run's clean-up."""
-    from .errors import DentFairInputError
+    """Map errors to exit codes: input error -> 2, anything else -> 1 (a run error, such as
+    a killed worker, without a traceback); SIGTERM -> 143 and Ctrl-C -> 130, each after the
+    run's clean-up."""
+    from .errors import DentFairInputError, DentFairRunError
 
     main = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _on_sigterm) if main else None
@@ -124,6 +125,9 @@ def _run(fn: Callable[[], Any]) -> Any:
     except DentFairInputError as exc:
         click.echo(f"dentfair: error: {exc}", err=True)
         sys.exit(2)
+    except DentFairRunError as exc:
+        click.echo(f"dentfair: error: {exc}", err=True)
+        sys.exit(1)
     except click.exceptions.Exit:
         raise
     except KeyboardInterrupt:

@@ -1,12 +1,14 @@
-"""The one exception type for bad input, with the file, prim and frame it concerns."""
+"""The package's exceptions that carry the file, prim and frame they concern: bad input
+(:class:`DentFairInputError`) and a run that failed for a reason outside the input
+(:class:`DentFairRunError`)."""
 
 from __future__ import annotations
 
-__all__ = ["DentFairInputError"]
+__all__ = ["DentFairInputError", "DentFairRunError"]
 
 
-class DentFairInputError(Exception):
-    """Bad input or usage: the command line exits with status 2 and prints this message.
+class _Located(Exception):
+    """An error with the file, prim and frame it concerns, printed before its message.
 
     Parameters
     ----------
@@ -31,7 +33,7 @@ class DentFairInputError(Exception):
         super().__init__(message)
 
     def __reduce__(self):  # picklable across worker processes, keyword fields included
-        return (_rebuild, (self.message, self.file, self.prim, self.frame))
+        return (_rebuild, (type(self), self.message, self.file, self.prim, self.frame))
 
     def __str__(self) -> str:
         where = []
@@ -47,5 +49,15 @@ class DentFairInputError(Exception):
         return (": ".join(where) + ": " if where else "") + self.message
 
 
-def _rebuild(message, file, prim, frame) -> DentFairInputError:
-    return DentFairInputError(message, file=file, prim=prim, frame=frame)
+class DentFairInputError(_Located):
+    """Bad input or usage: the command line exits with status 2 and prints this message."""
+
+
+class DentFairRunError(_Located):
+    """A run stopped by something outside its input (a worker process killed, for memory or
+    by a signal): the command line exits with status 1 and prints this message, without a
+    traceback; as for bad input, nothing is written."""
+
+
+def _rebuild(cls: type, message, file, prim, frame) -> _Located:
+    return cls(message, file=file, prim=prim, frame=frame)

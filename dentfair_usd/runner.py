@@ -406,13 +406,19 @@ class _LocalPool:
         """How many children have started (imports done)."""
         return sum(g.ready() for g in self._groups)
 
-    def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
-        """``fn(*args)`` on the group of children with the most room."""
+    def submit(self, fn: Callable[..., Any], *args: Any) -> _ChildTask:
+        """``fn(*args)`` (a :func:`process_frame` or :func:`measure_frame` task) on the group
+        of children with the most room."""
+        from concurrent.futures.process import BrokenProcessPool
+
         group = max(self._groups, key=lambda g: g.spare(self.AHEAD))
-        fut = group.executor.submit(fn, *args)
+        try:
+            fut = group.executor.submit(fn, *args)
+        except BrokenProcessPool:  # a child of the group died on an earlier task
+            raise _ChildTask.died(args) from None
         group.queued.append(fut)
         group.sent += 1
-        return fut
+        return _ChildTask(fut, args)
 
     def run(self, tasks: Iterable[Task], fn: Callable[..., Any] = process_frame,
             fresh: bool = True) -> Iterator[Any]:
@@ -428,6 +434,40 @@ class _LocalPool:
         """Cancel what is queued and wait for the processes to exit."""
         for g in self._groups:
             g.executor.shutdown(wait=True, cancel_futures=True)
+
+
+class _ChildTask:
+    """A task handed to a child: its future, whose ``result`` tells the task's file and frame
+    if the child died on it (killed by a signal or for memory) instead of raising the pool's
+    bare ``BrokenProcessPool``."""
+
+    def __init__(self, future: Any, task: Task) -> None:
+        self.future, self.task = future, task
+
+    @staticmethod
+    def died(task: Task) -> Exception:
+        from .errors import DentFairRunError
+
+        input_path, t, plans = task[:3]
+        return DentFairRunError(
+            "a worker process stopped abruptly (killed by a signal, or by the system for "
+            "memory); nothing was written. Run again, with fewer --workers if memory is short",
+            file=input_path, prim=plans[0].path if len(plans) == 1 else None,
+            frame=float("nan") if t is None else t)
+
+    def done(self) -> bool:
+        return self.future.done()
+
+    def cancel(self) -> bool:
+        return self.future.cancel()
+
+    def result(self) -> Any:
+        from concurrent.futures.process import BrokenProcessPool
+
+        try:
+            return self.future.result()
+        except BrokenProcessPool:
+            raise self.died(self.task) from None
 
 
 class _Computed:

@@ -233,6 +233,24 @@ def test_internal_failure_exits_1(tmp_path, monkeypatch):
     assert sorted(os.listdir(tmp_path)) == ["shot.usda"]
 
 
+def test_run_error_exits_1_with_its_message_and_no_traceback(tmp_path, monkeypatch):
+    import dentfair_usd.runner as runner
+    from dentfair_usd.errors import DentFairRunError
+
+    src = write_mesh_stage(tmp_path / "shot.usda")
+
+    def died(input_path, t, plans, *rest):
+        raise DentFairRunError("a worker process stopped abruptly", file=input_path,
+                               prim=plans[0].path, frame=t)
+
+    monkeypatch.setattr(runner, "process_frame", died)
+    res = run("fix", src, "-o", tmp_path / "fix.usdc", *FAST)
+    assert res.exit_code == 1, res.output
+    assert "shot.usda: prim /World/Geo/Body: frame 1001: a worker process stopped" in res.output
+    assert "Traceback" not in res.output and "internal error" not in res.output
+    assert sorted(os.listdir(tmp_path)) == ["shot.usda"]
+
+
 def test_knob_flags_cover_every_option():
     import dataclasses
 

@@ -343,6 +343,34 @@ def test_bad_input_with_workers_leaves_no_process(tmp_path):
     assert mp.active_children() == [] and list(tmp_path.iterdir()) == []
 
 
+def _exit_in_a_child(input_path, t, plans):
+    """A task that kills the child process it runs in (a worker killed for memory)."""
+    import os
+
+    if os.getpid() != int(os.environ["DENTFAIR_TEST_PARENT"]):
+        os._exit(9)
+    return t
+
+
+def test_a_child_killed_on_a_task_is_a_run_error_naming_file_and_frame(monkeypatch):
+    import os
+    from types import SimpleNamespace
+
+    from dentfair_usd.errors import DentFairRunError
+
+    monkeypatch.setenv("DENTFAIR_TEST_PARENT", str(os.getpid()))  # copied by the children
+    plans = (SimpleNamespace(path=PRIM),)
+    tasks = [("shot.usda", 1001.0 + i, plans) for i in range(6)]
+    pool = _LocalPool(2)
+    try:
+        with pytest.raises(DentFairRunError, match=r"^shot\.usda: prim /World/Geo/Body: "
+                           r"frame 100\d: a worker process stopped abruptly"):
+            list(pool.run(tasks, _exit_in_a_child, fresh=False))
+    finally:
+        pool.close()
+    assert mp.active_children() == []
+
+
 def test_local_workers_never_exceed_the_frames_asked_for():
     def req(**kw):
         return FixRequest(input="a.usda", output="o.usdc", **kw)

@@ -437,12 +437,16 @@ class _LocalPool:
 
 
 class _ChildTask:
-    """A task handed to a child: its future, whose ``result`` tells the task's file and frame
-    if the child died on it (killed by a signal or for memory) instead of raising the pool's
-    bare ``BrokenProcessPool``."""
+    """A task handed to another process: its future, whose ``result`` tells the task's file
+    and frame if that process died on it (killed by a signal or for memory) instead of
+    raising the executor's bare exception for it (``lost``: the local pool's
+    ``BrokenProcessPool``, Dask's ``KilledWorker``)."""
 
-    def __init__(self, future: Any, task: Task) -> None:
-        self.future, self.task = future, task
+    def __init__(self, future: Any, task: Task, lost: type[BaseException] | None = None
+                 ) -> None:
+        if lost is None:
+            from concurrent.futures.process import BrokenProcessPool as lost
+        self.future, self.task, self.lost = future, task, lost
 
     @staticmethod
     def died(task: Task) -> Exception:
@@ -462,11 +466,9 @@ class _ChildTask:
         return self.future.cancel()
 
     def result(self) -> Any:
-        from concurrent.futures.process import BrokenProcessPool
-
         try:
             return self.future.result()
-        except BrokenProcessPool:
+        except self.lost:
             raise self.died(self.task) from None
 
 
@@ -557,7 +559,7 @@ def _dask(tasks: Iterable[Task], address: str, fn: Callable[..., Any], fresh: bo
     from .usd.errors import DentFairInputError
 
     try:
-        from distributed import Client
+        from distributed import Client, KilledWorker
     except ImportError:
         raise DentFairInputError(
             "--scheduler needs Dask distributed: pip install 'dentfair-usd[dask]'"
@@ -569,8 +571,9 @@ def _dask(tasks: Iterable[Task], address: str, fn: Callable[..., Any], fresh: bo
     try:
         n = max(1, len(client.scheduler_info().get("workers", {})))
         with _fresh_state() if fresh else nullcontext():
-            yield from _windowed(tasks, lambda task: client.submit(fn, *task, pure=False),
-                                 2 * n)
+            yield from _windowed(
+                tasks, lambda task: _ChildTask(client.submit(fn, *task, pure=False), task,
+                                               KilledWorker), 2 * n)
     finally:
         client.close()
 

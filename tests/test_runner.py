@@ -371,6 +371,23 @@ def test_a_child_killed_on_a_task_is_a_run_error_naming_file_and_frame(monkeypat
     assert mp.active_children() == []
 
 
+def test_a_dask_worker_lost_on_a_task_is_a_run_error_naming_file_and_frame():
+    from types import SimpleNamespace
+
+    from distributed import KilledWorker
+
+    from dentfair_usd.errors import DentFairRunError
+    from dentfair_usd.runner import _ChildTask
+
+    class Lost:
+        def result(self):
+            raise KilledWorker("process_frame-1", "tcp://w:1", "died")
+
+    task = ("shot.usda", 1012.0, (SimpleNamespace(path=PRIM),))
+    with pytest.raises(DentFairRunError, match="shot.usda: prim /World/Geo/Body: frame 1012"):
+        _ChildTask(Lost(), task, KilledWorker).result()
+
+
 def test_local_workers_never_exceed_the_frames_asked_for():
     def req(**kw):
         return FixRequest(input="a.usda", output="o.usdc", **kw)

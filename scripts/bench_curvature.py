@@ -20,7 +20,7 @@ Metrics, medians over all vertices, truth from the analytic torus at each vertex
   ``ms/1k seeds``: one call for 1000 scattered vertices (how the pipeline calls it).
 
 The last row is the curvature dentfair itself works with (its guidance's fit, which also gives
-the seeds' directions): on a surface whose noise level (``core.fairing.noise_level``)
+the seeds' directions): on a surface whose noise level (``core.noise.noise_level``)
 exceeds the threshold the 2-ring fit on a copy smoothed by the pipeline's Taubin sweeps, on a
 clean one the ``CLEAN_GUIDANCE_RINGS`` (1) ring fit; its times are on the clean grid (the
 noise check included, no smoothing).
@@ -45,7 +45,8 @@ import numpy as np
 from scipy.spatial import Delaunay
 
 from dentfair_usd.core.curvature import principal_curvatures
-from dentfair_usd.core.fairing import denoise, guidance_rings, is_noisy
+from dentfair_usd.core.fairing import guidance_rings
+from dentfair_usd.core.noise import denoise, is_noisy
 from dentfair_usd.core.normals import vertex_normals
 from dentfair_usd.core.synthetic import height_field_curvature, torus
 from dentfair_usd.core.topology import MeshTopology

@@ -6,10 +6,10 @@ threshold; lighter noise (simulation jitter, a fine scan) sits below it. Each ro
 each column a noise sigma (as a fraction of the case's bounding size, on the painted vertices
 only), and each cell dentfair's normal residual ratio (``DESIGN.md``) with defaults; ``D``
 marks a frame worked on a denoised copy, ``~`` one blended from both fixes
-(``fairing.noise_weight`` between 0 and 1), ``a`` a clean one whose correction a shot's
+(``noise.noise_weight`` between 0 and 1), ``a`` a clean one whose correction a shot's
 temporal window would average (light noise below the ramps; a single frame is not
 averaged). ``--compare`` adds the same with the light-noise
-rule off (``fairing.LIGHT_NOISE`` at infinity: only ``noise_level > NOISE_THRESHOLD``
+rule off (``noise.LIGHT_NOISE`` at infinity: only ``noise_level > NOISE_THRESHOLD``
 denoises, as before 2026-12-19). The noise is drawn with one seed, so the run is
 deterministic.
 
@@ -37,7 +37,7 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:  # run from a checkout without installing
     sys.path.insert(0, str(REPO))
 
-from dentfair_usd.core import cases, fairing  # noqa: E402
+from dentfair_usd.core import cases, fairing, noise  # noqa: E402
 from dentfair_usd.core.metrics import normal_residual_ratio, temporal_jitter_ratio  # noqa: E402
 from dentfair_usd.core.options import DentFairOptions  # noqa: E402
 from dentfair_usd.core.pipeline import DentFairer, remove_dents  # noqa: E402
@@ -108,12 +108,12 @@ def sequence(name: str, level: float) -> tuple[float, float, int, int, int, int]
 
 
 def table(rule_on: bool) -> dict[str, list[tuple[float, float]]]:
-    saved = fairing.LIGHT_NOISE
-    fairing.LIGHT_NOISE = saved if rule_on else 1e300
+    saved = noise.LIGHT_NOISE
+    noise.LIGHT_NOISE = saved if rule_on else 1e300
     try:
         return {name: [score(name, lv) for lv in LEVELS] for name in CASES}
     finally:
-        fairing.LIGHT_NOISE = saved
+        noise.LIGHT_NOISE = saved
 
 
 def _mark(weight: float) -> str:

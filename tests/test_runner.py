@@ -461,7 +461,7 @@ def test_sub_frame_chunks_write_what_one_run_writes(noisy_stage, tmp_path):
 
 def test_blended_frames_chunk_to_the_bytes_of_one_run(tmp_path):
     """Light noise (0.01 % of the neck's size) puts every frame in the blend band
-    (0 < fairing.noise_weight < 1): chunks, with their window's context, on 2 and 1 workers,
+    (0 < noise.noise_weight < 1): chunks, with their window's context, on 2 and 1 workers,
     still write one run's bytes."""
     from dataclasses import replace
 

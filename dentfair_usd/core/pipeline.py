@@ -11,17 +11,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .fairing import (
-    FrameAnalysis,
-    RegionCache,
-    Zone,
-    dentfair_frame,
-    frame_analysis,
-    frame_zone,
-)
+from .fairing import FrameAnalysis, dentfair_frame, frame_analysis, frame_zone
 from .options import DentFairOptions
+from .region import RegionCache
 from .smoothing import laplacian_smooth, taubin_smooth
 from .topology import MeshTopology
+from .zone import Zone
 
 __all__ = ["FrameResult", "DentFairer", "remove_dents", "validate_points", "validate_envelope"]
 
@@ -41,7 +36,7 @@ class FrameResult:
     fill : (N, 3) float64 or None
         Where the painted region was denoised and a dent found: the part of ``points -
         input`` that fills the dent; where it was fixed clean under measurable light noise
-        (:func:`~dentfair_usd.core.fairing.noise_state`): the whole correction. The part
+        (:func:`~dentfair_usd.core.noise.noise_state`): the whole correction. The part
         ``temporal_window`` averages over frames
         (:class:`~dentfair_usd.core.temporal.TemporalWindow`); None otherwise.
     fill_normals : (N, 3) float64 or None

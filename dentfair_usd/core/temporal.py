@@ -470,7 +470,7 @@ def half_width_trend(values: Sequence[float | None], offsets: Sequence[int]) -> 
     window's per-frame readings, at the frame, kept within their range.
 
     Each frame reads the half-width off its own ring profile (the dent's zone grows with it,
-    :func:`~dentfair_usd.core.fairing.dent_zone`), and that reading moves by about 1.5 % from
+    :func:`~dentfair_usd.core.zone.dent_zone`), and that reading moves by about 1.5 % from
     frame to frame as the seed set changes, which made the fix pop (the triangulated sphere's
     hold-out shot of 30 frames: jitter 1.53, 0.64 with the half-width fixed). The median of
     the pairwise slopes and then of the intercepts follows a dent that widens or narrows
@@ -545,7 +545,7 @@ def zone_average(zones: Sequence, t: int, half_width: int):  # noqa: ANN201 (zon
     renormalised over the samples that have one) of the memberships of the zones within
     ``half_width`` of it that were read on the same region as its own.
 
-    Each frame's zone (the membership of :func:`~dentfair_usd.core.fairing.dent_zone`) is
+    Each frame's zone (the membership of :func:`~dentfair_usd.core.zone.dent_zone`) is
     continuous in the input, but steep: it follows the mesh's pattern under the curvature as
     the dent moves across it, and the fill follows the zone (see ``ZONE_WINDOW``).
 

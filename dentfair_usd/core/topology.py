@@ -23,7 +23,14 @@ from functools import cached_property
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["MeshTopology", "graph_rings", "graph_row_max"]
+__all__ = ["MeshTopology", "graph_rings", "graph_row_max", "index_mask"]
+
+
+def index_mask(index: np.ndarray, n: int) -> np.ndarray:
+    """(n,) bool, True at ``index``."""
+    out = np.zeros(n, dtype=bool)
+    out[index] = True
+    return out
 
 
 def graph_rings(adjacency: sp.spmatrix, seeds: np.ndarray) -> np.ndarray:

@@ -13,6 +13,12 @@ from dentfair_usd.core.normals import vertex_normals
 from dentfair_usd.core.topology import MeshTopology
 
 
+def flat_sheet(triangles: bool = False) -> tuple[np.ndarray, MeshTopology]:
+    """A flat 21 x 21 grid 2 units wide (quads, or split into triangles) and its topology."""
+    p, c, i = synthetic.sheet(21, 21, 2.0, triangles=triangles)
+    return p, MeshTopology(len(p), c, i)
+
+
 def strip_graph(n: int = 80, width: int = 9) -> tuple:
     """A ``width`` x ``n`` grid's umbrella graph (a strip along x) and its vertices' x in 0..n-1."""
     p, c, i = synthetic.sheet(n, width, 1.0)

@@ -166,3 +166,11 @@ def test_graph_row_max_reads_each_rows_columns_and_gives_empty_rows_zero():
     pattern = sp.csr_matrix((np.full(4, 7.0), ([0, 0, 2, 2], [1, 3, 0, 2])), shape=(4, 4))
     values = np.array([-2.0, 0.5, -1.0, 0.25])
     np.testing.assert_array_equal(graph_row_max(values, pattern), [0.5, 0.0, -1.0, 0.0])
+
+
+def test_index_mask_marks_the_given_vertices_only():
+    from dentfair_usd.core.topology import index_mask
+
+    m = index_mask(np.array([3, 0, 3]), 5)
+    assert m.dtype == bool and m.tolist() == [True, False, False, True, False]
+    assert not index_mask(np.array([], dtype=int), 4).any()

@@ -66,7 +66,7 @@ def anisotropic_weights(
 
     ``f = (1 - a) (c_i cos^2 + (1 - c_i) / 2) + a / 2`` with ``cos = |t_i . e_ij|`` for the
     unit edge ``e_ij`` projected on the tangent plane at ``p_i``, ``c_i`` the field's coherence
-    and ``a`` the along-valley coupling (as in :func:`diffusion_tensors`). Squaring keeps every
+    and ``a`` the along-valley coupling (as in :func:`.diffusion_tensors`). Squaring keeps every
     weight positive: a signed dot product nearly cancels around a vertex.
 
     Parameters
@@ -243,7 +243,7 @@ NOISY_GUIDANCE = 0.25
 def _noise_state(points: np.ndarray, sub: MeshTopology, normals: np.ndarray,
                  n_region: int, options: DentFairOptions) -> tuple[float, bool]:
     """How much of the frame's fix is worked on a denoised copy of the region's ``points``,
-    and whether its clean fix is averaged over frames too (:func:`noise_state`)."""
+    and whether its clean fix is averaged over frames too (:func:`.noise_state`)."""
     if options.denoise != "auto":
         return 0.0, False
     return noise_state(points, sub, normals, n_region)
@@ -288,14 +288,14 @@ def dentfair_frame(
     regions : RegionCache
     left_handed : bool
     half_widths : (float or None, float or None)
-        The dent's half-width in rings to grow the zone by (:func:`dent_zone`) on the fix of
+        The dent's half-width in rings to grow the zone by (:func:`.dent_zone`) on the fix of
         the input and on that of a denoised copy, in place of the frame's own reading; None:
         the frame's own. :func:`frame_analysis` reads them.
     analysis : FrameAnalysis, optional
         :func:`frame_analysis` of the same points and envelope: its noise test and steps 1-2
         are taken instead of computed again.
     zone : Zone, optional
-        The dent's zone on the fix of the input in place of the one :func:`dent_zone` would
+        The dent's zone on the fix of the input in place of the one :func:`.dent_zone` would
         grow on this frame by ``half_widths[0]``: :func:`frame_zone`'s, or the temporal
         window's average of it (:func:`~dentfair_usd.core.temporal.zone_average`).
 
@@ -321,9 +321,9 @@ def dentfair_frame(
 
     Notes
     -----
-    Where the region's :func:`noise_weight` ``w`` lies strictly between 0 and 1 (light noise
+    Where the region's :func:`.noise_weight` ``w`` lies strictly between 0 and 1 (light noise
     near a threshold), the frame is fixed both ways and the results blended, ``(1 - w)``
-    clean and ``w`` denoised. Under measurable light noise (:func:`noise_state`) the clean
+    clean and ``w`` denoised. Under measurable light noise (:func:`.noise_state`) the clean
     part's whole correction is returned in ``fill`` too, with the denoised fill scaled by
     ``w``.
     """
@@ -376,7 +376,7 @@ class PathState(NamedTuple):
     k_surface: np.ndarray
     """(n_region,) fast curvature"""
     k: np.ndarray
-    """(n_region,) its excess over the surface's own (:func:`curvature_excess`)"""
+    """(n_region,) its excess over the surface's own (:func:`.curvature_excess`)"""
     h: float
     """median edge length"""
     seeds: np.ndarray
@@ -413,13 +413,13 @@ class FrameAnalysis(NamedTuple):
     normals: np.ndarray
     """(M, 3) float64 unit vertex normals of the input on the region's local vertices"""
     noise: tuple[float, bool]
-    """:func:`noise_state`'s weight of the denoised fix and whether light noise was measured"""
+    """:func:`.noise_state`'s weight of the denoised fix and whether light noise was measured"""
     clean: PathState | None
     """the fix of the input, None where the frame does not take it"""
     noisy: PathState | None
     """the fix of a denoised copy, None where the frame does not take it"""
     half_widths: tuple[float | None, float | None]
-    """the dent's half-width in rings each reads (:func:`zone_half_width`), None where that
+    """the dent's half-width in rings each reads (:func:`.zone_half_width`), None where that
     fix is not taken, finds no seeds or grows no zone"""
 
 
@@ -476,7 +476,7 @@ def _seed_frame(
 
 def _zone_curvature(found: PathState, region: Region, options: DentFairOptions,
                     denoised: bool) -> tuple[np.ndarray, int, float]:
-    """What :func:`dent_zone` reads besides the rings: the smoothed curvature excess, the
+    """What :func:`.dent_zone` reads besides the rings: the smoothed curvature excess, the
     valley's sign (+1) or the ridge's (-1), and the spread of the surface's own curvature."""
     ks = graph_average(found.k, region.graph,
                        options.curvature_smoothing + (NOISY_ZONE_SMOOTHING if denoised else 0))
@@ -545,7 +545,7 @@ def frame_zone(
     analysis : FrameAnalysis or None
         :func:`frame_analysis` of the frame.
     half_width : float or None
-        :func:`dent_zone`'s: the window's trend of the half-width, or None for the frame's
+        :func:`.dent_zone`'s: the window's trend of the half-width, or None for the frame's
         own reading.
     options : DentFairOptions
     regions : RegionCache
@@ -576,8 +576,8 @@ def _fix_frame(
 ) -> tuple[np.ndarray, int, np.ndarray | None, np.ndarray | None]:
     """:func:`dentfair_frame` on the input (``denoised`` False) or on a denoised copy;
     ``normals`` are the region's unit vertex normals of ``points``; ``half_width`` is
-    :func:`dent_zone`'s; ``state`` holds steps 1-2 where :func:`frame_analysis` computed them;
-    ``zone`` is taken instead of :func:`dent_zone`'s (:func:`frame_zone`)."""
+    :func:`.dent_zone`'s; ``state`` holds steps 1-2 where :func:`frame_analysis` computed them;
+    ``zone`` is taken instead of :func:`.dent_zone`'s (:func:`frame_zone`)."""
     input_normals = normals
     seeded = _seed_frame(points, envelope, options, regions, left_handed, denoised, normals,
                          state)

@@ -52,7 +52,7 @@ def solve_fairing(
 
     Parameters
     ----------
-    stiffness : (M, M) sparse, from :func:`anisotropic_stiffness`
+    stiffness : (M, M) sparse, from :func:`.anisotropic_stiffness`
     mass : (M,) float
     points : (M, 3) float
     free : (M,) bool
@@ -64,7 +64,7 @@ def solve_fairing(
         toward ``points`` (0 leaves a vertex free). In the system's units: vertex area over
         length to the power ``2 order`` (see :func:`converged_fill`).
     key : (M,) float, optional
-        A candidate banded ordering by value (:attr:`Region.fiedler`; :func:`factor_spd`).
+        A candidate banded ordering by value (:attr:`.Region.fiedler`; :func:`factor_spd`).
 
     Returns
     -------
@@ -117,7 +117,7 @@ def curvature_fill(
 
     Parameters
     ----------
-    stiffness : (M, M) sparse, :func:`anisotropic_stiffness` of ``points``
+    stiffness : (M, M) sparse, :func:`.anisotropic_stiffness` of ``points``
     mass : (M,) float
     points : (M, 3) float
     free : (M,) bool
@@ -127,7 +127,7 @@ def curvature_fill(
     tensors : (M, 3, 3) float
         The diffusion tensors, to rebuild the operator on the filled surface.
     triangles, tri_weights
-        As for :func:`anisotropic_stiffness`.
+        As for :func:`.anisotropic_stiffness`.
     normal_iterations : int
         Fixed-point iterations on the normals per pass.
     metric_passes : int
@@ -135,13 +135,13 @@ def curvature_fill(
     smooth_rings : int
         Rings of averaging of the boundary samples over the fixed vertices.
     pattern : optional
-        :func:`fem_pattern` of ``triangles``.
+        :func:`.fem_pattern` of ``triangles``.
     mean_curvature : (M,) float, optional
         ``(k1 + k2) / 2`` from another estimator, to carry as ``eta`` instead of the operator's
         own pointwise value wherever it is not NaN (only fixed vertices coupled to free ones
         matter). For trace-1 isotropic tensors the operator is half the Laplace-Beltrami, so
         its ``eta`` is this mean curvature times the stencil's consistency ``rho_v``
-        (:func:`stencil_consistency`, read on the input): the carried value is scaled by it at
+        (:func:`.stencil_consistency`, read on the input): the carried value is scaled by it at
         each free vertex. Linear FEM's pointwise value is exact for the operator on quad grids
         but carries a vertex pattern on alternating-diagonal triangles, which carrying it
         blurs. Free vertices with a ``hold`` need it too.
@@ -263,14 +263,14 @@ def evenly_curved(
     Parameters
     ----------
     fill_curvature : (M,) float
-        The fill's mean curvature (:func:`cotan_mean_curvature`); only the domain's is read.
+        The fill's mean curvature (:func:`.cotan_mean_curvature`); only the domain's is read.
     free : (M,) bool
     topo : MeshTopology
     surface_curvature : (M,) float
         The input's fitted mean curvature; its RMS is taken over the fixed vertices of the
         domain (outside the dent's zone).
     n_domain : int
-        The first ``n_domain`` vertices have complete neighbourhoods (:class:`Region`).
+        The first ``n_domain`` vertices have complete neighbourhoods (:class:`.Region`).
     """
     e = topo.edges
     e = e[(free[e[:, 0]] | free[e[:, 1]]) & (e[:, 0] < n_domain) & (e[:, 1] < n_domain)]
@@ -323,11 +323,11 @@ def converged_fill(
     free : (M,) bool
     region : Region
     tensors : (M, 3, 3) float
-        Anisotropic diffusion tensors (:func:`diffusion_tensors`).
+        Anisotropic diffusion tensors (:func:`.diffusion_tensors`).
     normals : (M, 3) float
     fill : {"auto", "biharmonic", "curvature", "chord"}
     hold : (M,) float >= 0, optional
-        Relative hold of free vertices (:func:`zone_hold`): the penalty pulling vertex ``i``
+        Relative hold of free vertices (:func:`.zone_hold`): the penalty pulling vertex ``i``
         to its input is ``hold_i`` times the stiffness of a smooth bump ``length`` wide,
         ``mass_i / length^(2 order)`` for a system of order 1 or 2. Relative to the stiffness
         of a single vertex (the system's diagonal) it would pin the vertex: a kink in the

@@ -385,11 +385,11 @@ def _connected_to(mask: np.ndarray, seeds: np.ndarray, adjacency: sp.csr_matrix)
 
 
 class Zone(NamedTuple):
-    """The dent's zone of one frame's fix of the input (:func:`frame_zone`), as the temporal
+    """The dent's zone of one frame's fix of the input (:func:`.frame_zone`), as the temporal
     window averages it."""
 
     key: int
-    """:attr:`Region.key` of the region it is read on: only zones of one region are averaged"""
+    """:attr:`.Region.key` of the region it is read on: only zones of one region are averaged"""
     membership: np.ndarray
     """(n_region,) float64 in [0, 1], :func:`dent_zone`'s (or the window's average of it)"""
     sigma: float

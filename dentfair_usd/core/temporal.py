@@ -86,6 +86,18 @@ TRIANGLE_RAMP = (4.5, 9.0)
 # half-width instead of its trend: at most 1.34. The zones of denoised regions are not
 # averaged (their fills are, over the whole window): on four baked-noise cases it moved the
 # jitter by -0.13 to +0.00 at residuals -0.01 to +0.03.
+# Its sigma, the length the fill's hold scales with, is the weighted line through the
+# window's at the frame (zone_average). With the membership averaged and the sigma each
+# frame's own, imposing a frame's sigma on its neighbours as well took the raw correction's
+# second difference on the triangulated sphere's shot of 60 frames from 1.03 to 0.14 times
+# the input's. Measured on the 37 clean shots above: jitter mean 0.360 -> 0.350, at most
+# 0.934 -> 0.918 (sphere_tri_40 0.934 -> 0.840, wavy_quad_30 0.481 -> 0.422; sphere_quad_30
+# 0.720 -> 0.747, 4 higher by more than 0.005 and 12 lower), residuals within 0.0001; the
+# seven shapes at 60 frames: sphere_tri 1.50 -> 1.41, sphere_quad 1.49 -> 1.44, irregular
+# 0.80 -> 0.64, the rest within +0.003/-0.07. The window's weighted mean instead: wavy_quad
+# at 60 frames 0.72 -> 1.54 (not traced; a mean is biased on a steady trend where the window
+# is cut at a shot's end, a line is not); the line over 8 or 12 samples on each side: no
+# better on the spheres (1.36-1.43).
 ZONE_WINDOW = 4
 
 
@@ -543,38 +555,52 @@ def zone_average(zones: Sequence, t: int, half_width: int):  # noqa: ANN201 (zon
     """The dent's zone at sample ``t`` of a run of consecutive samples: its own, with its
     membership replaced by the triangle-weighted average (weights ``half_width + 1 - |j|``,
     renormalised over the samples that have one) of the memberships of the zones within
-    ``half_width`` of it that were read on the same region as its own.
+    ``half_width`` of it that were read on the same region as its own, and its ``sigma`` (the
+    fill's hold length) by the line through theirs fitted with the same weights, at ``t``
+    (kept within their range).
 
     Each frame's zone (the membership of :func:`~dentfair_usd.core.zone.dent_zone`) is
     continuous in the input, but steep: it follows the mesh's pattern under the curvature as
-    the dent moves across it, and the fill follows the zone (see ``ZONE_WINDOW``).
+    the dent moves across it, and the fill follows the zone (see ``ZONE_WINDOW``). Its
+    ``sigma`` (each sample's half-width trend) steps where that trend's median slope changes,
+    and the hold, which scales with a power of it, with it (see ``ZONE_WINDOW``); a line
+    keeps a steadily widening dent's own value, where an average would lag it at a shot's
+    ends.
 
     Parameters
     ----------
-    zones : (F,) sequence of named tuples with ``key`` and ``membership``, or None
+    zones : (F,) sequence of named tuples with ``key``, ``membership`` and ``sigma``, or None
         Per sample, e.g. :func:`~dentfair_usd.core.fairing.frame_zone`: a key naming the
-        region and the (R,) membership; only those within ``half_width`` of ``t`` are read.
+        region, the (R,) membership and the half-width; only those within ``half_width`` of
+        ``t`` are read.
     t : int
     half_width : int >= 0
 
     Returns
     -------
-    ``zones[t]`` with the (R,) float64 average as its membership, or None where sample ``t``
-    has no zone.
+    ``zones[t]`` with the (R,) float64 average as its membership and the fitted ``sigma``, or
+    None where sample ``t`` has no zone.
     """
     own = zones[t]
     if own is None:
         return None
     mine = own.membership
     total = np.zeros(np.shape(mine), dtype=np.float64)
-    weight = 0.0
+    offsets, sigmas, weights = [], [], []
     for j in range(max(0, t - half_width), min(len(zones), t + half_width + 1)):
         z = zones[j]
         if z is not None and z.key == own.key and np.shape(z.membership) == np.shape(mine):
             w = float(half_width + 1 - abs(j - t))
             total += w * np.asarray(z.membership, dtype=np.float64)
-            weight += w
-    return own._replace(membership=total / weight)
+            offsets.append(float(j - t))
+            sigmas.append(float(z.sigma))
+            weights.append(w)
+    x, y, w = np.array(offsets), np.array(sigmas), np.array(weights)
+    mx, my = w @ x / w.sum(), w @ y / w.sum()
+    sxx = w @ (x - mx) ** 2
+    slope = float(w @ ((x - mx) * (y - my)) / sxx) if sxx > 0 else 0.0
+    sigma = float(np.clip(my - slope * mx, y.min(), y.max()))  # a line overshoots a step
+    return own._replace(membership=total / w.sum(), sigma=sigma)
 
 
 def _same_rows(a: np.ndarray | None, b: np.ndarray | None) -> bool:

@@ -372,7 +372,7 @@ def test_half_width_trends_cut_the_window_at_the_run_s_ends_and_keep_each_path_a
 
 
 def test_zone_average_weights_the_window_by_a_triangle_over_one_region():
-    from dentfair_usd.core.fairing import Zone
+    from dentfair_usd.core.zone import Zone
 
     m = [np.full(3, v) for v in (0.0, 1.0, 2.0, 3.0, 4.0)]
     zones = [Zone(7, m[0], 2.0), Zone(7, m[1], 2.1), Zone(7, m[2], 2.2), Zone(8, m[3], 2.3),
@@ -381,10 +381,33 @@ def test_zone_average_weights_the_window_by_a_triangle_over_one_region():
     # sample 4 has none; the others renormalised. The rest of the zone is the sample's own.
     mean = temporal.zone_average(zones, 2, 2)
     assert np.allclose(mean.membership, (1 * 0 + 2 * 1 + 3 * 2) / 6)
-    assert (mean.key, mean.sigma) == (7, 2.2)
+    assert mean.key == 7 and mean.sigma == pytest.approx(2.2)  # on their line, as its own
     assert np.allclose(temporal.zone_average(zones, 0, 1).membership, (2 * 0 + 1 * 1) / 3)
     assert np.array_equal(temporal.zone_average(zones, 1, 0).membership, m[1])
     assert temporal.zone_average(zones, 4, 2) is None
     assert np.array_equal(temporal.zone_average(zones, 3, 2).membership, m[3])  # alone
     assert temporal.zone_window(5) == temporal.ZONE_WINDOW and temporal.zone_window(2) == 2
     assert temporal.zone_window(0) == 0
+
+
+def test_zone_average_fits_the_hold_length_by_a_weighted_line():
+    from dentfair_usd.core.zone import Zone
+
+    def zones(sigmas):
+        return [Zone(1, np.zeros(2), s) for s in sigmas]
+
+    steady = zones([2.0 + 0.1 * j for j in range(9)])
+    # A steadily widening dent keeps its own sigma wherever the window is cut (a mean of the
+    # window would lag it toward the middle at the ends).
+    for t in (0, 1, 4, 8):
+        assert temporal.zone_average(steady, t, 4).sigma == pytest.approx(2.0 + 0.1 * t)
+    # A step of the half-width trend is spread over the window instead of taken at once,
+    # without overshooting it.
+    step = [temporal.zone_average(zones([2.0] * 5 + [2.3] * 5), t, 4).sigma for t in range(10)]
+    assert all(2.0 - 1e-12 <= s <= 2.3 + 1e-12 for s in step)
+    assert 2.0 < step[3] < step[4] < step[5] < step[6] < 2.3
+    assert np.max(np.abs(np.diff(step))) < 0.5 * 0.3
+    # Only the zones of the sample's own region count, as for the membership.
+    other = zones([2.0, 2.0, 2.0])
+    other[0] = Zone(2, np.zeros(2), 9.0)
+    assert temporal.zone_average(other, 1, 1).sigma == pytest.approx(2.0)

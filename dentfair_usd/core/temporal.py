@@ -563,9 +563,8 @@ def zone_average(zones: Sequence, t: int, half_width: int):  # noqa: ANN201 (zon
     continuous in the input, but steep: it follows the mesh's pattern under the curvature as
     the dent moves across it, and the fill follows the zone (see ``ZONE_WINDOW``). Its
     ``sigma`` (each sample's half-width trend) steps where that trend's median slope changes,
-    and the hold, which scales with a power of it, with it (see ``ZONE_WINDOW``); a line
-    keeps a steadily widening dent's own value, where an average would lag it at a shot's
-    ends.
+    and the hold, which scales with a power of it, with it; a line keeps a steadily
+    widening dent's own value, where an average would lag it at a shot's ends.
 
     Parameters
     ----------

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from .temporal import rotate_between
-from .topology import MeshTopology
+from .topology import MeshTopology, index_mask
 
 __all__ = ["face_vector_areas", "face_areas", "vertex_normals", "carry_normals",
            "normals_count"]
@@ -153,8 +153,7 @@ def carry_normals(
     moved = differs[:, 0] | differs[:, 1] | differs[:, 2]
     if not moved.any():
         return out
-    hit = np.zeros(topo.n_faces, dtype=bool)  # faces whose vector area changed
-    hit[cface[moved[idx]]] = True
+    hit = index_mask(cface[moved[idx]], topo.n_faces)  # faces whose vector area changed
     if interpolation == "uniform":
         faces, fslot = _slots(hit)
         corners = np.flatnonzero(hit[cface])
@@ -162,11 +161,9 @@ def carry_normals(
                 for pts in (before, after)]
         out[faces] = rotate_between(normals[faces], *n_ab).astype(out.dtype)
         return out
-    touched = np.zeros(topo.n_vertices, dtype=bool)  # vertices whose normal changed
-    touched[idx[hit[cface]]] = True
+    touched = index_mask(idx[hit[cface]], topo.n_vertices)  # vertices whose normal changed
     at = np.flatnonzero(touched[idx])  # corners at them: every face around them counts
-    around = np.zeros(topo.n_faces, dtype=bool)
-    around[cface[at]] = True
+    around = index_mask(cface[at], topo.n_faces)
     faces, fslot = _slots(around)
     corners = np.flatnonzero(around[cface])
     verts, vslot = _slots(touched)

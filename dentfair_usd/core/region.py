@@ -16,7 +16,7 @@ import scipy.sparse as sp
 from .fem import fem_pattern, fem_triangles
 from .linalg import fiedler_vector
 from .seeds import GraphSmoother, UmbrellaGraph
-from .topology import MeshTopology
+from .topology import MeshTopology, index_mask
 from .zone import BACKGROUND_LENGTH
 
 __all__ = [
@@ -49,9 +49,7 @@ class Region:
     def __init__(self, topo: MeshTopology, mask: np.ndarray) -> None:
         region = np.flatnonzero(mask)
         ring = np.setdiff1d(_face_ring(topo, mask), region)
-        domain = np.zeros(topo.n_vertices, dtype=bool)
-        domain[region] = True
-        domain[ring] = True
+        domain = index_mask(np.concatenate([region, ring]), topo.n_vertices)
         outer = np.setdiff1d(_face_ring(topo, domain), np.flatnonzero(domain))
         self.vertices = np.concatenate([region, ring, outer]).astype(np.int64)
         self.n_region = int(region.size)

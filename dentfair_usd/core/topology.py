@@ -263,9 +263,7 @@ class MeshTopology:
         """(N,) bool: vertex on an edge used by exactly one face side (an open boundary)."""
         ce = self.corner_edge
         uses = np.bincount(ce[ce >= 0], minlength=self.n_edges)
-        on = np.zeros(self.n_vertices, dtype=bool)
-        on[self.edges[uses == 1].ravel()] = True
-        return on
+        return index_mask(self.edges[uses == 1].ravel(), self.n_vertices)
 
     def edge_face_areas(self, face_areas: np.ndarray) -> np.ndarray:
         """Sum of the areas of the faces sharing each edge.

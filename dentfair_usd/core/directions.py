@@ -92,7 +92,8 @@ def front_rings(rows: np.ndarray, cols: np.ndarray, n: int, seeds: np.ndarray) -
 
 
 def propagate_directions(
-    frames: TangentFrames, n: int, seeds: np.ndarray, seed_field: np.ndarray
+    frames: TangentFrames, n: int, seeds: np.ndarray, seed_field: np.ndarray,
+    ring: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Advancing front (paper section 4): ring by ring, each new vertex takes the carried,
     sign-invariant mean of its neighbours on the previous ring.
@@ -109,6 +110,8 @@ def propagate_directions(
         Ring-0 vertices.
     seed_field : (S,) complex
         Double-angle directions at the seeds.
+    ring : (M,) int, optional
+        :func:`front_rings` of ``seeds`` over ``frames``' entries, where the caller has it.
 
     Returns
     -------
@@ -119,7 +122,8 @@ def propagate_directions(
     """
     rows, cols = frames.rows, frames.cols
     field = np.zeros(n, dtype=np.complex128)
-    ring = front_rings(rows, cols, n, seeds)
+    if ring is None:
+        ring = front_rings(rows, cols, n, seeds)
     if seeds.size == 0:
         return field, ring
     field[seeds] = seed_field / np.maximum(np.abs(seed_field), 1e-300)

@@ -385,6 +385,9 @@ class PathState(NamedTuple):
     """(S,) +1 valley, -1 ridge"""
     confidence: float
     """the fill's scale (below 1 for the soft seeds of a denoised frame)"""
+    ring: np.ndarray | None = None
+    """(M,) the advancing front's ring of every vertex (:func:`.front_rings`), kept for the
+    zone and the fix; None where no zone is grown (no seeds, or ``zone_width`` 0)"""
 
 
 class _Seeded(NamedTuple):
@@ -495,8 +498,8 @@ def _path_state(seeded: _Seeded, options: DentFairOptions, denoised: bool
     sub, nr = region.topology, region.n_region
     ring = front_rings(sub.umbrella_rows, sub.umbrella_indices, region.vertices.size, seeds)
     ks, sign, spread = _zone_curvature(seeded.found, region, options, denoised)
-    return seeded.found, zone_half_width(ring[:nr], ks, region.region_adjacency, seeds, sign,
-                                         spread)
+    return seeded.found._replace(ring=ring), zone_half_width(
+        ring[:nr], ks, region.region_adjacency, seeds, sign, spread)
 
 
 def frame_analysis(
@@ -559,11 +562,9 @@ def frame_zone(
     if found is None or found.seeds.size == 0 or options.zone_width <= 0:
         return None
     region = regions.get(envelope > 0)
-    sub, nr = region.topology, region.n_region
-    ring = front_rings(sub.umbrella_rows, sub.umbrella_indices, region.vertices.size,
-                       found.seeds)
+    nr = region.n_region
     ks, sign, spread = _zone_curvature(found, region, options, False)
-    membership, sigma = dent_zone(ring[:nr], ks, region.region_adjacency, found.seeds, sign,
+    membership, sigma = dent_zone(found.ring[:nr], ks, region.region_adjacency, found.seeds, sign,
                                   options.zone_width, background_spread=spread,
                                   half_width=half_width)
     return Zone(region.key, membership, sigma)
@@ -606,7 +607,7 @@ def _fix_frame(
     # Steps 4-5: advancing front, then sign-invariant relaxation with the seeds locked.
     frames = TangentFrames(normals, sub.umbrella_rows, sub.umbrella_indices)
     z_seed = directions_to_field(seed_dirs, frames.b1[seeds], frames.b2[seeds])
-    field, ring = propagate_directions(frames, m, seeds, z_seed)
+    field, ring = propagate_directions(frames, m, seeds, z_seed, found.ring)
     locked = index_mask(seeds, m)
     guide = None
     if options.curvature_guidance > 0:

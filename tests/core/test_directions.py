@@ -39,6 +39,23 @@ def test_propagation_covers_the_connected_region_and_carries_the_axis(neck):
     assert np.degrees(np.arccos(np.abs(d[:, 2]).min())) < 1e-6
 
 
+def test_propagation_takes_the_callers_rings(neck):
+    """Given the seeds' front_rings, the front carries the same field; the rings are used as
+    given (a ring cut short leaves the vertices past it without a direction)."""
+    frames, n = _frames(neck)
+    seeds = np.flatnonzero(np.isclose(neck.truth[:, 2], 1.0, atol=1e-9))
+    z_seed = np.ones(seeds.size, dtype=complex)
+    nv = neck.topo.n_vertices
+    own = propagate_directions(frames, nv, seeds, z_seed)
+    ring = front_rings(frames.rows, frames.cols, nv, seeds)
+    given = propagate_directions(frames, nv, seeds, z_seed, ring)
+    np.testing.assert_array_equal(given[0], own[0])
+    np.testing.assert_array_equal(given[1], own[1])
+    short = np.where(ring > 5, -1, ring)
+    field, back = propagate_directions(frames, nv, seeds, z_seed, short)
+    assert back is short and np.all(field[ring > 5] == 0) and np.all(field[ring <= 5] != 0)
+
+
 def test_propagation_stops_at_unconnected_vertices(neck):
     frames, _ = _frames(neck)
     n = neck.topo.n_vertices

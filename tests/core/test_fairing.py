@@ -123,6 +123,34 @@ def test_frame_zone_grows_with_the_half_width_and_needs_a_fix_of_the_input(neck,
     assert fairing.frame_zone(neck.envelope, noisy, hw, options, regions) is None
 
 
+def test_the_analysis_keeps_the_fronts_rings_for_the_zone_and_the_fix(neck, monkeypatch):
+    """The analysis's advancing-front rings are the seeds' front_rings; frame_zone and the fix
+    read them instead of computing them again."""
+    import dentfair_usd.core.directions as directions
+    import dentfair_usd.core.fairing as fairing
+    from dentfair_usd.core.options import DentFairOptions
+
+    options = DentFairOptions(temporal_window=5)
+    regions = fairing.RegionCache(MeshTopology(len(neck.dented), neck.counts, neck.indices))
+    analysis = fairing.frame_analysis(neck.dented, neck.envelope, options, regions)
+    region, found = regions.get(neck.envelope > 0), analysis.clean
+    sub = region.topology
+    np.testing.assert_array_equal(found.ring, directions.front_rings(
+        sub.umbrella_rows, sub.umbrella_indices, region.vertices.size, found.seeds))
+    assert found.ring.max() > 3
+    hw = analysis.half_widths[0]
+    expected = fairing.frame_zone(neck.envelope, analysis, hw, options, regions)
+    calls = []
+    original = directions.front_rings
+    monkeypatch.setattr(directions, "front_rings", lambda *a: calls.append(1) or original(*a))
+    monkeypatch.setattr(fairing, "front_rings", directions.front_rings)
+    zone = fairing.frame_zone(neck.envelope, analysis, hw, options, regions)
+    np.testing.assert_array_equal(zone.membership, expected.membership)
+    fairing.dentfair_frame(neck.dented, neck.envelope, regions.topo, options, regions,
+                           half_widths=analysis.half_widths, analysis=analysis, zone=zone)
+    assert calls == []
+
+
 def test_a_blended_frame_leaves_unpainted_rows_bit_for_bit(neck, monkeypatch):
     """A frame under light noise near a threshold is fixed both ways and blended; rows
     outside the painted region are the input's in every part of the result."""

@@ -665,7 +665,8 @@ def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None
             zoned.update((plan.path, ts[j])
                          for j in range(max(0, i - kz), min(len(ts), i + kz + 1)))
     kept: dict[tuple[str, float | None], Any] = {}  # analyses not yet used up
-    zones: dict[str, dict[float | None, Any]] = {p.path: {} for p in reading}
+    # Per mesh and sample: the half-widths' trend there and the zone grown by it.
+    zones: dict[str, dict[float | None, tuple[HalfWidths, Any]]] = {p.path: {} for p in reading}
 
     def trend(plan: Any, j: int) -> HalfWidths:
         ts, k = samples[plan.path], plan.options.temporal_window
@@ -695,12 +696,13 @@ def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None
                 del read[s]
             for j in range(lo, hi):
                 s = ts[j]
-                if s not in read:
+                if s not in read:  # its half-widths' trend, and the zone grown by it
                     a = (kept.get((plan.path, s)) if (plan.path, s) in fixed
                          else kept.pop((plan.path, s), None))
-                    read[s] = zone_of(input_path, plan, s, a, trend(plan, j))
-            zone = zone_average([read[ts[j]] for j in range(lo, hi)], i - lo, kz)
-            first[plan.path] = (trend(plan, i), kept.pop((plan.path, t), None), zone)
+                    at = trend(plan, j)
+                    read[s] = at, zone_of(input_path, plan, s, a, at)
+            zone = zone_average([read[ts[j]][1] for j in range(lo, hi)], i - lo, kz)
+            first[plan.path] = (read[t][0], kept.pop((plan.path, t), None), zone)
         yield task(t, first)
 
 

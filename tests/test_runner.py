@@ -533,6 +533,22 @@ def test_a_chunk_averages_the_zones_one_run_averages(tmp_path, monkeypatch):
     assert any(own[t] != full[t] for t in (1008.0, 1009.0))
 
 
+def test_each_samples_half_width_trend_is_read_once(tmp_path, monkeypatch):
+    """The fix tasks read a sample's half-width trend once, for its zone and its own fix
+    alike: one reading per analysed sample of a 12-frame shot."""
+    from dentfair_usd.core import cases, temporal
+
+    src = write_mesh_stage(tmp_path / "neck.usdc", case=cases.make_case("neck_quad"),
+                           frames=12)
+    calls = []
+    original = temporal.half_widths_at
+    monkeypatch.setattr(temporal, "half_widths_at",
+                        lambda *a: calls.append(a[1]) or original(*a))
+    run_fix(FixRequest(input=str(src), output=str(tmp_path / "out.usdc"),
+                       overrides={"temporal_window": 2}))
+    assert len(calls) == 12
+
+
 def test_temporal_window_averages_the_noisy_fill_and_reports_the_written_correction(
         noisy_stage, tmp_path):
     from pxr import Sdf

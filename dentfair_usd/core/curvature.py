@@ -305,6 +305,26 @@ _ATA_MOMENT = np.array([
 ])
 
 
+def _tangent_samples(
+    points: np.ndarray, topo: MeshTopology, normals: np.ndarray, vertices: np.ndarray,
+    b1: np.ndarray, b2: np.ndarray, rings: int,
+) -> tuple[sp.csr_matrix, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The ``rings`` neighbourhood of each of ``vertices`` in its tangent frame.
+
+    Returns the (m, N) ring selection, the (m,) samples per vertex, and the (S,) coordinates
+    ``x, y`` along ``b1, b2`` and height ``z`` along the normal of every sample relative to
+    its vertex, grouped by vertex in row order.
+    """
+    sel = ring_matrix(topo, rings)[vertices]
+    per = np.diff(sel.indptr)
+    # np.repeat of the owner's rows beats a gather, and three repeated frame components per
+    # axis beat one (S, 3, 3) einsum (8 against 11 ms on the speed benchmark's 240k samples).
+    d = (points[sel.indices] - np.repeat(points[vertices], per, axis=0)).T
+    x, y, z = (d[0] * np.repeat(axis[:, 0], per) + d[1] * np.repeat(axis[:, 1], per)
+               + d[2] * np.repeat(axis[:, 2], per) for axis in (b1, b2, normals[vertices]))
+    return sel, per, x, y, z
+
+
 def _quadric_2x2(
     points: np.ndarray, topo: MeshTopology, normals: np.ndarray, vertices: np.ndarray,
     b1: np.ndarray, b2: np.ndarray, rings: int,
@@ -315,19 +335,12 @@ def _quadric_2x2(
     absorb a tilted vertex normal. Curvatures come from the graph's shape operator at (0, 0).
     """
     m = vertices.size
-    sel = ring_matrix(topo, rings)[vertices]
-    per = np.diff(sel.indptr)  # samples per vertex, grouped by owner in row order
-    # Local coordinates of every sample; np.repeat of the owner's rows beats a gather, and
-    # three repeated frame components per axis beat one (S, 3, 3) einsum (8 against 11 ms on
-    # the speed benchmark's 240k samples).
-    d = (points[sel.indices] - np.repeat(points[vertices], per, axis=0)).T
-    x, y, z = (d[0] * np.repeat(axis[:, 0], per) + d[1] * np.repeat(axis[:, 1], per)
-               + d[2] * np.repeat(axis[:, 2], per) for axis in (b1, b2, normals[vertices]))
+    sel, per, x, y, z = _tangent_samples(points, topo, normals, vertices, b1, b2, rings)
     # Normal equations from moments: basis (x^2, xy, y^2, x, y, 1) needs the 15 moments
     # sum x^a y^b (a + b <= 4) and the 6 sums z x^a y^b (a + b <= 2). The 20 sample columns
     # are rows of one array so a single reduceat sums them per owner (~9x faster than 20
     # bincounts); the patch scale rho is divided out of the sums, not out of every sample.
-    col = np.empty((20, d.shape[1]))
+    col = np.empty((20, x.size))
     x2 = np.multiply(x, x, out=col[9])
     xy = np.multiply(x, y, out=col[10])
     y2 = np.multiply(y, y, out=col[11])
@@ -415,12 +428,9 @@ def quadric_residual(
     """
     vertices = np.asarray(vertices, dtype=np.int64)
     m = vertices.size
-    sel = ring_matrix(topo, rings)[vertices]
-    per = np.diff(sel.indptr)
-    owner = np.repeat(np.arange(m), per)
     b1, b2 = tangent_basis(normals[vertices])
-    d = points[sel.indices] - points[vertices][owner]
-    x, y, z = (np.einsum("ij,ij->i", d, axis[owner]) for axis in (b1, b2, normals[vertices]))
+    _, per, x, y, z = _tangent_samples(points, topo, normals, vertices, b1, b2, rings)
+    owner = np.repeat(np.arange(m), per)
     basis = np.stack([x * x, x * y, y * y, x, y, np.ones_like(x)])  # (6, S)
 
     def per_owner(values: np.ndarray) -> np.ndarray:

@@ -340,7 +340,7 @@ def dentfair_frame(
         return (*_fix_frame(points, envelope, options, regions, left_handed, True, normals,
                             half_widths[1], states[1]), False)
     clean = _fix_frame(points, envelope, options, regions, left_handed, False, normals,
-                       half_widths[0], states[0], zone)
+                       half_widths[0], states[0], zone, light)
     rows = region.vertices[:region.n_region]
     fill_normals = None  # only a temporal window turns parts along them
     if light or options.temporal_window > 0:
@@ -573,12 +573,13 @@ def frame_zone(
 def _fix_frame(
     points: np.ndarray, envelope: np.ndarray, options: DentFairOptions, regions: RegionCache,
     left_handed: bool, denoised: bool, normals: np.ndarray, half_width: float | None = None,
-    state: PathState | None = None, zone: Zone | None = None,
+    state: PathState | None = None, zone: Zone | None = None, light: bool = False,
 ) -> tuple[np.ndarray, int, np.ndarray | None, np.ndarray | None]:
     """:func:`dentfair_frame` on the input (``denoised`` False) or on a denoised copy;
     ``normals`` are the region's unit vertex normals of ``points``; ``half_width`` is
     :func:`.dent_zone`'s; ``state`` holds steps 1-2 where :func:`frame_analysis` computed them;
-    ``zone`` is taken instead of :func:`.dent_zone`'s (:func:`frame_zone`)."""
+    ``zone`` is taken instead of :func:`.dent_zone`'s (:func:`frame_zone`); ``light``: the
+    input carries light noise (:func:`.noise_state`), which the fill's judge allows for."""
     input_normals = normals
     seeded = _seed_frame(points, envelope, options, regions, left_handed, denoised, normals,
                          state)
@@ -654,7 +655,7 @@ def _fix_frame(
         fill = "biharmonic" if denoised and options.fill == "auto" else options.fill
         surface = 0.5 * (k1 + k2) if options.curvature_guidance > 0 else None
         solved, n_solved = converged_fill(p, p_in, free, region, tensors, normals, fill, hold,
-                                          sigma * h, surface)
+                                          sigma * h, surface, light_noise=light and not denoised)
         weight = envelope_weight(e, options.envelope_sweeps)
         if denoised:
             # The denoising moves along the denoised surface's normals, as on a frame without

@@ -28,6 +28,7 @@ __all__ = [
     "solve_fairing",
     "curvature_fill",
     "curvature_roughness",
+    "smoothed_mean_curvature",
     "curvature_kinks",
     "fill_scores",
     "evenly_curved",
@@ -197,23 +198,62 @@ def curvature_fill(
     return x
 
 
-def curvature_roughness(points: np.ndarray, topo: MeshTopology, free: np.ndarray) -> float:
+def curvature_roughness(points: np.ndarray, topo: MeshTopology, free: np.ndarray,
+                        smoothing: int = 0) -> float:
     """How unevenly a filled surface is curved over and around the fill: sum of squared mean
     curvature differences across the edges touching the free vertices (quadric fit).
 
     Used to choose between candidate fills: the surface a dent was pressed into is, over the
     dent's span, as evenly curved as its surroundings; a fill that sags, bulges or leaves
     part of the dent shows as a change of curvature.
+
+    Parameters
+    ----------
+    points : (M, 3) float
+    topo : MeshTopology
+    free : (M,) bool
+    smoothing : int
+        Closed-umbrella averages of the mean curvature before its differences are taken
+        (:func:`smoothed_mean_curvature`); 0 reads the fit as it is.
     """
     edges = topo.edges
     touch = free[edges[:, 0]] | free[edges[:, 1]]
     e = edges[touch]
-    verts = np.unique(e)
-    n = vertex_normals(points, topo)
-    k1, k2, _, _ = principal_curvatures(points, topo, n, verts)
-    mean = np.zeros(topo.n_vertices)
-    mean[verts] = 0.5 * (k1 + k2)
+    mean = smoothed_mean_curvature(points, topo, np.unique(e), smoothing)
     return float(np.sum((mean[e[:, 0]] - mean[e[:, 1]]) ** 2))
+
+
+def smoothed_mean_curvature(points: np.ndarray, topo: MeshTopology, vertices: np.ndarray,
+                            smoothing: int = 0) -> np.ndarray:
+    """The quadric fit's mean curvature at ``vertices``, averaged ``smoothing`` times over
+    each closed umbrella.
+
+    The fit is made on ``vertices`` and the ``smoothing`` rings around them, and each average
+    runs over the neighbours that have a value, so at ``vertices`` every average is over its
+    whole umbrella.
+
+    Parameters
+    ----------
+    points : (M, 3) float
+    topo : MeshTopology
+    vertices : (V,) int
+    smoothing : int >= 0
+
+    Returns
+    -------
+    (M,) float64, 0 outside ``vertices`` (and, with smoothing, the rings fitted around them)
+    """
+    adj = topo.adjacency
+    fitted = np.asarray(vertices, dtype=np.int64)
+    for _ in range(smoothing):
+        fitted = np.union1d(fitted, adj[fitted].indices)
+    k1, k2, _, _ = principal_curvatures(points, topo, vertex_normals(points, topo), fitted)
+    mean, has = np.zeros(topo.n_vertices), np.zeros(topo.n_vertices)
+    mean[fitted], has[fitted] = 0.5 * (k1 + k2), 1.0
+    for _ in range(smoothing):
+        total, count = mean + adj @ mean, has + adj @ has
+        mean = np.divide(total, count, out=np.zeros_like(total), where=has > 0)
+    return mean
 
 
 def curvature_kinks(points: np.ndarray, topo: MeshTopology, free: np.ndarray) -> float:
@@ -229,25 +269,23 @@ def curvature_kinks(points: np.ndarray, topo: MeshTopology, free: np.ndarray) ->
     edges, adj = topo.edges, topo.adjacency
     touch = free[edges[:, 0]] | free[edges[:, 1]]
     verts = np.unique(edges[touch])
-    ring = np.union1d(verts, adj[verts].indices)
-    k1, k2, _, _ = principal_curvatures(points, topo, vertex_normals(points, topo), ring)
-    mean = np.zeros(topo.n_vertices)
-    mean[ring] = 0.5 * (k1 + k2)
+    mean = smoothed_mean_curvature(points, topo, np.union1d(verts, adj[verts].indices))
     lap = mean[verts] - (adj[verts] @ mean) / topo.degree[verts]
     return float(np.sum(lap**2))
 
 
 def fill_scores(
     candidates: list[np.ndarray], points: np.ndarray, topo: MeshTopology, free: np.ndarray,
-    bound: float,
+    bound: float, smoothing: int = 0,
 ) -> list[float]:
-    """:func:`curvature_roughness` of each candidate fill; ``inf`` for one that is not finite or
-    moves a free vertex further than ``bound`` from ``points`` (a diverging fill)."""
+    """:func:`curvature_roughness` (with ``smoothing``) of each candidate fill; ``inf`` for one
+    that is not finite or moves a free vertex further than ``bound`` from ``points`` (a
+    diverging fill)."""
     scores = []
     for c in candidates:
         move = np.abs(c[free] - points[free]).max() if free.any() else 0.0
         ok = bool(np.all(np.isfinite(c))) and move <= bound
-        r = curvature_roughness(c, topo, free) if ok else np.inf
+        r = curvature_roughness(c, topo, free, smoothing) if ok else np.inf
         scores.append(r if np.isfinite(r) else np.inf)
     return scores
 
@@ -311,6 +349,7 @@ def converged_fill(
     surface_curvature: np.ndarray | None = None,
     *,
     rings: int = 2,
+    light_noise: bool = False,
 ) -> np.ndarray:
     """The converged fill of the free vertices by the method ``fill`` names.
 
@@ -343,6 +382,9 @@ def converged_fill(
     rings : int
         The rings of that fit where ``surface_curvature`` is not given (the fill then makes
         it on the vertices it needs).
+    light_noise : bool
+        ``points`` carry light noise (:func:`.noise_state`): the judge reads the candidates'
+        curvature averaged over ``LIGHT_NOISE_JUDGE`` umbrellas.
 
     Returns
     -------
@@ -374,7 +416,8 @@ def converged_fill(
     k_iso = grads.stiffness(iso)
     candidates.append(solve_fairing(k_iso, mass, points, free, 2, hold2, key))
     bound = move_bound(candidates, reference, free)
-    scores = fill_scores(candidates, reference, sub, free, bound)
+    smoothing = LIGHT_NOISE_JUDGE if light_noise else 0
+    scores = fill_scores(candidates, reference, sub, free, bound, smoothing)
     if scores[1] < scores[0]:
         # The curvature fill refines the isotropic one (it keeps a constant curvature where the
         # biharmonic sags). Where the anisotropic fill beats the isotropic one it never won on
@@ -411,7 +454,7 @@ def converged_fill(
                 triharmonic = len(candidates)
                 candidates.append(solve_fairing(k_iso, mass, points, inner, 3,
                                                 rel * mass / length**6, key))
-        scores += fill_scores(candidates[2:], reference, sub, free, bound)
+        scores += fill_scores(candidates[2:], reference, sub, free, bound, smoothing)
         if triharmonic is not None:  # it must be clearly the more even
             scores[triharmonic] *= 1.0 + HIGHER_ORDER_MARGIN
         best = int(np.argmin(scores))
@@ -476,6 +519,19 @@ HIGHER_ORDER_MARGIN = 0.02
 # the chosen fill's kinks where it was the better by 0.03-0.35 (the two quad waves at 0.168
 # and 0.435 -> 0.025 and 0.082), and 0.52-1.16 wherever it was not; triangles 0.56-0.97.
 HIGHER_ORDER_KINKS = 0.5
+
+# Under light noise (a clean fix below the denoising thresholds, noise.noise_state) the
+# judge's quadric curvature reads the noise for shape: on the triangulated neck at 0.01 % of
+# the size the anisotropic fill scored 4.0 (0.04 clean) against the isotropic fill's 3.6, and
+# the triharmonic fill it then kept scored 0.37-0.40 where the anisotropic one gives 0.03.
+# Averaged over one closed umbrella first, the judge keeps it (bench_light_noise.py, frame 5
+# at 0.005-0.02 %, 3 noise draws: neck_tri 0.370/0.395/0.246 -> 0.026/0.035/0.030 at
+# 0.01 %, no other of the 108 cells moved; its --sequence shots, with the window: neck_tri
+# 0.114 -> 0.075, sphere_quad 0.103 -> 0.052 and 0.089 -> 0.086, sphere_tri 0.174 -> 0.049
+# and 0.168 -> 0.136, none worse, jitter the same or lower). Averaging the curvature the
+# curvature fill carries over 4 rings as well helped the spheres frame by frame but raised
+# sphere_quad's 0.015 % shot 0.089 -> 0.103; not kept.
+LIGHT_NOISE_JUDGE = 1
 
 # The two curvature fills carry the same operator with two estimates of the surroundings'
 # mean curvature, and on a sphere their scores lie within a fraction of a per cent of each

@@ -176,8 +176,9 @@ def test_a_frame_of_partial_noise_weight_blends_the_two_fixes(monkeypatch):
     """Light noise near a threshold: (1 - w) of the clean fix and w of the denoised one. The
     fill for the temporal window is the clean part's whole correction plus the denoised fill,
     each scaled alike; a clean frame under measurable light noise gives its correction too,
-    and one without keeps none."""
-    from dentfair_usd.core import cases, fairing
+    and one without keeps none. Under light noise the clean fix differs from the plain one
+    only by its fill's judge (``fills.LIGHT_NOISE_JUDGE``)."""
+    from dentfair_usd.core import cases, fairing, fills
 
     case = cases.make_case("neck_tri")
     p = case.dented[5] + np.random.default_rng(3).normal(0.0, 1e-3, case.dented[5].shape)
@@ -187,13 +188,15 @@ def test_a_frame_of_partial_noise_weight_blends_the_two_fixes(monkeypatch):
     for w, light in ((0.0, False), (0.0, True), (1.0, True), (0.3, True)):
         monkeypatch.setattr(fairing, "_noise_state", lambda *a, s=(w, light): s)
         got[w, light] = fairing.dentfair_frame(*args)
-    clean, noisy = got[0.0, False], got[1.0, True]
+    clean, lit, noisy = got[0.0, False], got[0.0, True], got[1.0, True]
     assert clean[2] is None and noisy[2] is not None
-    np.testing.assert_array_equal(got[0.0, True][0], clean[0])
-    np.testing.assert_allclose(got[0.0, True][2], clean[0] - p, atol=1e-12)
-    np.testing.assert_allclose(got[0.3, True][0], 0.7 * clean[0] + 0.3 * noisy[0], atol=1e-12)
-    np.testing.assert_allclose(got[0.3, True][2], 0.7 * (clean[0] - p) + 0.3 * noisy[2],
+    np.testing.assert_allclose(lit[2], lit[0] - p, atol=1e-12)
+    np.testing.assert_allclose(got[0.3, True][0], 0.7 * lit[0] + 0.3 * noisy[0], atol=1e-12)
+    np.testing.assert_allclose(got[0.3, True][2], 0.7 * (lit[0] - p) + 0.3 * noisy[2],
                                atol=1e-12)
+    monkeypatch.setattr(fills, "LIGHT_NOISE_JUDGE", 0)
+    monkeypatch.setattr(fairing, "_noise_state", lambda *a: (0.0, True))
+    np.testing.assert_array_equal(fairing.dentfair_frame(*args)[0], clean[0])
     np.testing.assert_array_equal(got[0.3, True][3], noisy[3])
     assert not np.allclose(clean[0], noisy[0])
 

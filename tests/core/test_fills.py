@@ -182,6 +182,60 @@ def test_curvature_kinks_spare_a_steady_change_of_curvature():
     assert curvature_kinks(p, topo, free) == pytest.approx(0.0, abs=1e-20)
 
 
+def test_smoothed_mean_curvature_averages_whole_umbrellas():
+    """On a sphere the smoothed mean curvature is the fit's (a constant averages to itself);
+    on a noisy sheet one umbrella average takes the curvature's spread down (the 2-ring fit's
+    own estimates are correlated: by a third), and at the asked vertices it is exactly the
+    mean of the fit over each closed umbrella."""
+    from dentfair_usd.core.curvature import principal_curvatures
+    from dentfair_usd.core.fills import smoothed_mean_curvature
+
+    p, c, i = synthetic.sphere(24, 48, 1.0)
+    topo = MeshTopology(len(p), c, i)
+    band = np.flatnonzero(np.abs(p[:, 2]) < 0.5)
+    h0 = smoothed_mean_curvature(p, topo, band)
+    h1 = smoothed_mean_curvature(p, topo, band, 1)
+    np.testing.assert_allclose(h1[band], h0[band], rtol=1e-3)
+    assert np.all(h1[np.setdiff1d(np.arange(len(p)), topo.adjacency[band].indices)] == 0.0)
+
+    q, topo = flat_sheet()
+    q = q + np.random.default_rng(0).normal(0.0, 0.002, q.shape) * [0.0, 0.0, 1.0]
+    inner = np.flatnonzero(np.abs(q[:, :2]).max(axis=1) < 0.6)
+    rough, smooth = (smoothed_mean_curvature(q, topo, inner, s)[inner] for s in (0, 1))
+    assert np.std(smooth) < 0.8 * np.std(rough)
+    k1, k2, _, _ = principal_curvatures(q, topo, vertex_normals(q, topo), np.arange(len(q)))
+    umbrella = topo.adjacency[inner] + sp.csr_matrix(
+        (np.ones(inner.size), (np.arange(inner.size), inner)), shape=(inner.size, len(q)))
+    np.testing.assert_allclose(smooth, umbrella @ (0.5 * (k1 + k2)) / umbrella.sum(axis=1).A1,
+                               rtol=1e-9, atol=1e-12)
+
+
+def test_curvature_roughness_with_smoothing_reads_shape_through_light_noise():
+    """A sagging fill against an even one, both under the same noise of a twentieth of the
+    sag: averaged over an umbrella first, the judge tells them apart by far more than as
+    fitted, where the noise's roughness swamps the sag's; without smoothing it is the
+    unsmoothed score."""
+    from dentfair_usd.core.fills import curvature_roughness
+
+    p, c, i = synthetic.sheet(41, 41, 2.0)
+    topo = MeshTopology(len(p), c, i)
+    r = np.linalg.norm(p[:, :2], axis=1)
+    free = r < 0.5
+    sag = p.copy()
+    sag[:, 2] = -0.01 * np.clip(1.0 - (r / 0.5) ** 2, 0.0, None) ** 2
+    noise = np.random.default_rng(1).normal(0.0, 0.0005, len(p))
+    noisy_even, noisy_sag = p.copy(), sag.copy()
+    noisy_even[:, 2] += noise
+    noisy_sag[:, 2] += noise
+    for s in (0, 1):
+        assert curvature_roughness(noisy_sag, topo, free, s) > curvature_roughness(
+            noisy_even, topo, free, s)
+    gain = [curvature_roughness(noisy_sag, topo, free, s) / curvature_roughness(
+        noisy_even, topo, free, s) for s in (0, 1)]
+    assert gain[1] > 1.5 * gain[0]
+    assert curvature_roughness(sag, topo, free, 0) == curvature_roughness(sag, topo, free)
+
+
 def test_fill_scores_prefer_the_even_fill_and_drop_diverging_ones():
     from dentfair_usd.core.fills import fill_scores, move_bound
 
@@ -339,9 +393,9 @@ def test_auto_keeps_an_evenly_curved_anisotropic_fill_as_the_judge_would(monkeyp
     calls, orders = [], []
     fill, solve = fills.converged_fill, fills.solve_fairing
 
-    def recording_fill(*args):
+    def recording_fill(*args, **kwargs):
         calls.append(args)
-        return fill(*args)
+        return fill(*args, **kwargs)
 
     def recording_solve(stiffness, mass, points, free, order=2, hold=None, key=None):
         orders.append(order)
@@ -369,7 +423,7 @@ def test_auto_reads_the_surface_curvature_as_its_own_fit_would(monkeypatch):
 
     calls, fill = [], fills.converged_fill
     monkeypatch.setattr(fairing, "converged_fill",
-                        lambda *a: calls.append(a) or fill(*a))
+                        lambda *a, **k: calls.append(a) or fill(*a, **k))
     case = cases.make_case("sphere_quad")
     DentFairer(case.face_vertex_counts, case.face_vertex_indices, case.n_vertices,
                DentFairOptions(mode=case.mode)).fix(case.dented[4], case.envelope)
@@ -413,7 +467,7 @@ def test_auto_keeps_the_triharmonic_fill_only_when_clearly_more_even(monkeypatch
     monkeypatch.setattr(fills_module, "curvature_kinks",
                         lambda points, *a: tri_kinks if points is fills["triharmonic"] else 1.0)
     monkeypatch.setattr(fairing, "converged_fill",
-                        lambda *a: kept_fill.append(fill(*a)) or kept_fill[-1])
+                        lambda *a, **k: kept_fill.append(fill(*a, **k)) or kept_fill[-1])
     case = cases.make_case("wavy_quad")
     DentFairer(case.face_vertex_counts, case.face_vertex_indices, case.n_vertices,
                DentFairOptions(mode=case.mode)).fix(case.dented[8], case.envelope)

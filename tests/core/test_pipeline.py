@@ -389,3 +389,32 @@ def test_unpainted_rows_keep_their_bits_even_negative_zero(neck, strength):
     res = fairer.fix(points, neck.envelope)
     assert res.n_seeds > 0
     assert np.array_equal(res.points[outside].view(np.uint64), points[outside].view(np.uint64))
+
+
+def test_light_noise_does_not_turn_the_clean_fill_s_judge(monkeypatch):
+    """The triangulated neck under noise of 0.01 % of its size takes the clean path (below
+    the denoising thresholds). The judge read the noise for shape and kept the triharmonic
+    fill (residual 0.37); reading the candidates' curvature averaged over an umbrella it keeps
+    the anisotropic fill, as on the clean frame (0.03)."""
+    from dentfair_usd.core import cases, fairing, fills, metrics
+
+    case = cases.make_case("neck_tri")
+    dented, truth = case.dented[5], case.truth[5]
+    size = float(np.ptp(truth, axis=0).max())
+    noisy = dented + np.random.default_rng(3).normal(0.0, 1e-4 * size, dented.shape) * (
+        case.envelope > 0)[:, None]
+    states = []
+    real = fairing._noise_state
+    monkeypatch.setattr(fairing, "_noise_state", lambda *a: states.append(real(*a)) or
+                        states[-1])
+
+    def residual() -> float:
+        out = remove_dents(noisy, case.face_vertex_counts, case.face_vertex_indices,
+                           case.envelope)
+        return metrics.normal_residual_ratio(out[None], truth[None], noisy[None],
+                                             case.envelope, case.topology)
+
+    assert residual() < 0.05
+    assert states[0][0] < 1.0 and states[0][1]  # the clean fix, under light noise
+    monkeypatch.setattr(fills, "LIGHT_NOISE_JUDGE", 0)
+    assert residual() > 0.2

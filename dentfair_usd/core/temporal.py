@@ -340,7 +340,8 @@ class TemporalWindow:
             full window (``2 K + 1``, or on a shot of fewer samples the widest full window it
             holds) has one, on the same rows, and none has a ``part``, the kept frame's
             correction moves toward their average (:func:`steadied_weights`) by
-            :func:`steady_share`.
+            :func:`steady_share`. In a window where other frames have a ``part``, it is this
+            frame's part.
 
         Yields
         ------
@@ -413,7 +414,7 @@ class TemporalWindow:
     def _filtered(self, centre: int) -> tuple[np.ndarray, bool]:
         first, final, _ = self._span(centre)
         window = [h for h in self._held if first <= h[0] <= final]
-        _, points, own, n0, own_rows, _ = next(h for h in window if h[0] == centre)
+        _, points, own, n0, own_rows, own_steady = next(h for h in window if h[0] == centre)
         if points is None:
             raise ValueError(f"kept frame {self.times[centre]} was pushed without its points")
         if all(h[2] is None for h in window):
@@ -431,9 +432,15 @@ class TemporalWindow:
             target[slice(None) if own_rows is None else own_rows] = n0
         w = self._weights(centre, window)
         # The change: the average less this frame's own part; exactly 0 where no part moves
-        # a row, and for K = 0.
+        # a row, and for K = 0. A clean frame among frames with parts (the noise test's
+        # decision changing within the window) takes part with its whole correction, the
+        # part it would have under light noise: counted as zero, it halved the correction
+        # of its neighbours and doubled its own.
+        if own is None:
+            own = own_steady
         delta = np.zeros_like(out)
-        for wj, (j, _, part, nj, rows, _) in zip(w, window, strict=True):
+        for wj, (j, _, part, nj, rows, steady) in zip(w, window, strict=True):
+            part = steady if part is None else part
             if part is None:
                 continue
             at = slice(None) if rows is None else rows
@@ -613,7 +620,8 @@ def _f32(a: np.ndarray | None) -> np.ndarray | None:
 def filter_results(results: Sequence, half_width: int) -> np.ndarray:
     """:class:`TemporalWindow` over a whole shot held in memory: its
     :class:`~dentfair_usd.core.pipeline.FrameResult` list in time order (anything with
-    ``points``, ``fill`` and ``fill_normals``; a frame without a fill counts as zero).
+    ``points``, ``fill`` and ``fill_normals``, and optionally ``steady``; a frame with
+    neither a fill nor a steady correction counts as zero).
 
     Returns
     -------

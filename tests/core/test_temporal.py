@@ -166,6 +166,38 @@ def test_frames_without_a_part_count_as_zero():
                                                                                  normals, 1)))
 
 
+def test_a_clean_frame_among_frames_with_parts_takes_part_with_its_correction():
+    """The noise test's decision changes within the window: frames 0-3 give their whole
+    correction as the part to average (light noise), frames 4-7 are clean and give it as
+    their steady correction. With one correction on every frame, every frame's written
+    correction is that one (counting the clean frames as zero halved it next to them and
+    doubled theirs); with corrections that differ, it is what all given as parts give."""
+    rng = np.random.default_rng(2)
+    n, frames, k = 20, 8, 2
+    source = rng.normal(size=(frames, n, 3))
+    normals = np.tile([0.0, 0.0, 1.0], (n, 1))
+    one = rng.normal(size=(n, 3))
+
+    def run(corr):
+        win = TemporalWindow(range(frames), range(frames), k)
+        got = {}
+        for t in range(frames):
+            light = t < 4
+            for i, pts, changed in win.push(t, source[t] + corr[t],
+                                            corr[t] if light else None, normals,
+                                            steady=None if light else corr[t]):
+                assert changed
+                got[i] = pts
+        return np.stack([got[t] for t in range(frames)])
+
+    same = run(np.broadcast_to(one, (frames, n, 3)))
+    np.testing.assert_allclose(same - source, np.broadcast_to(one, same.shape), atol=1e-5)
+    varying = one + 0.1 * rng.normal(size=(frames, n, 3))
+    every = filter_sequence(source + varying, varying, np.broadcast_to(normals, varying.shape),
+                            k)
+    np.testing.assert_allclose(run(varying), every, atol=1e-5)
+
+
 def test_a_window_without_parts_passes_the_fix_through_and_says_so():
     fixed, _, _ = _shot(frames=4)
     win = TemporalWindow(range(4), range(4), 2)

@@ -17,10 +17,17 @@ deterministic.
 temporal window on): normal residual ratio and temporal jitter ratio, and on how many frames
 the region was denoised, at the noise levels where the decision changes.
 
+``--far CASE ...`` scores whole shots moved far from the origin and stored as float32, as a
+cache is (no noise added): there float32's steps are a light noise of their own, about 1 %
+of the cases' edge at an offset of 1e4 and 8 % at 1e5. The fix is measured in float64 against
+the truth at the origin, after float32 rounding of its output too, as a layer stores it;
+in brackets, the truth itself stored in float32 there (the floor of any fix).
+
 Usage::
 
     python scripts/bench_light_noise.py [--compare] [--markdown]
     python scripts/bench_light_noise.py --sequence neck_quad sphere_tri wavy_tri
+    python scripts/bench_light_noise.py --far neck_quad wavy_tri
 """
 
 from __future__ import annotations
@@ -107,6 +114,31 @@ def sequence(name: str, level: float) -> tuple[float, float, int, int, int, int]
             sum(w < 0.0 for w in frames), len(frames))
 
 
+FAR_OFFSETS = (1e4, 3e4, 1e5)
+
+
+def far(name: str, offset: float) -> tuple[float, float, float, float]:
+    """Case ``name``'s whole shot moved by ``offset`` (along (1, 0.3, -0.2)) and stored as
+    float32, fixed with defaults: (normal residual ratio, temporal jitter ratio) against the
+    input as stored, and the same for the truth stored in float32 (the floor float32 leaves
+    there)."""
+    case = cases.make_case(name)
+    shift = offset * np.array([1.0, 0.3, -0.2])
+
+    def stored(points: np.ndarray) -> np.ndarray:  # as a float32 layer holds them, moved back
+        return np.asarray(points + shift, dtype=np.float32).astype(np.float64) - shift
+
+    dented = stored(case.dented)
+    fairer = DentFairer(case.face_vertex_counts, case.face_vertex_indices, case.n_vertices,
+                        DentFairOptions(mode=case.mode))
+    fixed = stored(np.asarray(fairer.fix_sequence((case.dented + shift).astype(np.float32),
+                                                  case.envelope)) - shift)
+    return tuple(f(p, case.truth, dented, case.envelope, *extra)
+                 for p in (fixed, stored(case.truth))
+                 for f, extra in ((normal_residual_ratio, (case.topology,)),
+                                  (temporal_jitter_ratio, ())))
+
+
 def table(rule_on: bool) -> dict[str, list[tuple[float, float]]]:
     saved = noise.LIGHT_NOISE
     noise.LIGHT_NOISE = saved if rule_on else 1e300
@@ -143,7 +175,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--markdown", action="store_true", help="print Markdown tables")
     ap.add_argument("--sequence", nargs="+", metavar="CASE", choices=CASES,
                     help="score these cases' whole shots instead")
+    ap.add_argument("--far", nargs="+", metavar="CASE", choices=CASES,
+                    help="score these cases' whole shots far from the origin, in float32")
     args = ap.parse_args(argv)
+    if args.far:
+        print("| case | " + " | ".join(f"offset {o:.0e}" for o in FAR_OFFSETS) + " |")
+        print("|---|" + "---:|" * len(FAR_OFFSETS))
+        for name in args.far:
+            cells = [far(name, o) for o in FAR_OFFSETS]
+            print(f"| {name} | " + " | ".join(f"{r:.3f} / {j:.2f} ({ri:.3f} / {ji:.2f})"
+                                             for r, j, ri, ji in cells) + " |")
+        return 0
     if args.sequence:
         print("| case | noise | normal res. | jitter | frames denoised | blended | averaged |")
         print("|---|---:|---:|---:|---:|---:|---:|")

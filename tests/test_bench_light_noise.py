@@ -37,3 +37,13 @@ def test_a_shot_under_the_lightest_noise_does_not_shimmer():
         ratio, jitter, denoised, blended, averaged, frames = bench.sequence("sphere_tri", 0.0001)
         assert averaged == frames == 16 and denoised == blended == 0
         assert jitter < 1.1 and ratio < 0.1
+
+
+def test_a_shot_far_from_the_origin_is_fixed_through_its_float32_steps():
+    """The quad neck 3e4 from the origin, in float32 (steps of 2 % of an edge): the noise test
+    calls 14 of its 20 frames lightly noisy and 6 clean. Its window counted the clean frames'
+    corrections as zero beside the others' (residual 0.196, jitter 9.18); they now take part."""
+    with load_script("bench_light_noise") as bench:
+        ratio, jitter, floor, floor_jitter = bench.far("neck_quad", 3e4)
+        assert ratio < 0.1 and jitter < 1.3
+        assert 0.0 < floor < 0.02 and floor_jitter < 1.0

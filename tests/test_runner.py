@@ -487,6 +487,40 @@ def test_blended_frames_chunk_to_the_bytes_of_one_run(tmp_path):
     assert _chunked(src, tmp_path, chunks, window) == full
 
 
+def test_a_shot_whose_noise_test_changes_its_mind_chunks_to_one_run(tmp_path):
+    """The quad neck 3e4 from the origin, in float32: float32's steps read as light noise on
+    its first 14 frames and not on the rest, so windows around frame 1015 mix averaged and
+    plain clean frames. Chunks across that change, on 2 and 1 workers, write one run's bytes,
+    and the written correction is no longer halved next to the change (residual 0.124 before,
+    with this window of 2 samples on each side)."""
+    from dataclasses import replace
+
+    from dentfair_usd.core import cases, fairing, metrics
+
+    case = cases.make_case("neck_quad")
+    shift = 3e4 * np.array([1.0, 0.3, -0.2])
+    stored = (case.dented + shift).astype(np.float32).astype(np.float64)
+    src = write_mesh_stage(tmp_path / "far.usdc", case=replace(case, dented=stored), frames=20)
+    states = []
+    real = fairing._noise_state
+    fairing._noise_state = lambda *a: states.append(state := real(*a)) or state
+    try:
+        window = {"temporal_window": 2}
+        run_fix(FixRequest(input=str(src), output=str(tmp_path / "all.usdc"), overrides=window))
+    finally:
+        fairing._noise_state = real
+    lights = [light for _, light in states]
+    assert any(lights) and not all(lights)
+    full = _samples(tmp_path / "all.usdc")
+    chunks = (([1013.0, 1014.0, 1015.0], 2), ([1016.0, 1017.0], 1))
+    assert _chunked(src, tmp_path, chunks, window) == {t: full[t] for t in
+                                                       (1013.0, 1014.0, 1015.0, 1016.0, 1017.0)}
+    fixed = np.stack([np.frombuffer(full[1001.0 + t], dtype=np.float32).reshape(-1, 3)
+                      for t in range(20)]).astype(np.float64) - shift
+    assert metrics.normal_residual_ratio(fixed, case.truth, stored - shift, case.envelope,
+                                         case.topology) < 0.1
+
+
 @pytest.mark.parametrize("name, n_frames, k, chunks", [
     # A full window of 5 samples; chunks on 2 and 1 workers.
     ("neck_quad", 9, 2, (([1001.0, 1002.0, 1003.0, 1004.0], 2), ([1005.0, 1006.0], 1),

@@ -32,11 +32,12 @@ def test_a_lightly_noisy_shot_is_denoised_on_every_frame():
 def test_a_shot_under_the_lightest_noise_does_not_shimmer():
     """The triangulated sphere with noise of 0.01 % of its size on every frame: below both
     ramps, its clean fix followed the noise (jitter 12.97); measurable light noise now sends
-    every frame's correction through the temporal window."""
+    every frame's correction through the temporal window (1.02), and a quarter of every
+    frame's fix comes from the denoised copy (0.96)."""
     with load_script("bench_light_noise") as bench:
         ratio, jitter, denoised, blended, averaged, frames = bench.sequence("sphere_tri", 0.0001)
-        assert averaged == frames == 16 and denoised == blended == 0
-        assert jitter < 1.1 and ratio < 0.1
+        assert blended == frames == 16 and denoised == averaged == 0
+        assert jitter < 1.0 and ratio < 0.1
 
 
 def test_a_shot_far_from_the_origin_is_fixed_through_its_float32_steps():

@@ -43,6 +43,13 @@ NOISE_BAND = 0.25
 # clean correction is averaged by the temporal window as a denoised fill is.
 LIGHT_FLOOR = 0.005
 FIT_FLOOR = 0.003
+# ... and at least this share of such a frame's fix comes from the denoised copy. A clean fix
+# keeps all of the noise, so whatever its own choices add over the window, its jitter ratio
+# (against the input's noise) is above 1: 1.00-1.02 on five of bench_light_noise.py's
+# --sequence shots at 0.01-0.015 %. With a quarter of the fix denoised: 0.92-0.96 on every
+# shot under light noise, residuals -0.035 to +0.017 (sphere_tri 0.042 -> 0.059, wavy_tri
+# 0.196 -> 0.162); a fifth gave 0.93-0.97, a half 0.86-0.94 with ridge_quad 0.102 -> 0.161.
+LIGHT_MIN_WEIGHT = 0.25
 NOISE_SAMPLES = 2000
 DENOISE_ITERATIONS = 30
 
@@ -133,7 +140,8 @@ def noise_weight(points: np.ndarray, topo: MeshTopology, normals: np.ndarray,
     the lesser of their ramps up to those thresholds over ``NOISE_BAND`` of each, so that a
     level that wanders below a threshold from frame to frame blends the two fixes instead of
     switching between them. The ramps end at the thresholds: the clean fix under light noise
-    shimmers (temporal jitter 3-21), and a frame above both keeps none of it.
+    shimmers (temporal jitter 3-21), and a frame above both keeps none of it. Under
+    measurable light noise (:func:`noise_state`) it is at least ``LIGHT_MIN_WEIGHT``.
     """
     return noise_state(points, topo, normals, n_rows)[0]
 
@@ -142,15 +150,17 @@ def noise_state(points: np.ndarray, topo: MeshTopology, normals: np.ndarray,
                 n_rows: int) -> tuple[float, bool]:
     """:func:`noise_weight`, and whether the first ``n_rows`` carry measurable light noise:
     :func:`noise_level` above ``LIGHT_FLOOR`` and :func:`fit_noise_level` above ``FIT_FLOOR``
-    (then a clean fix's correction is averaged by the temporal window too)."""
+    (then a clean fix's correction is averaged by the temporal window too, and the weight is
+    at least ``LIGHT_MIN_WEIGHT``)."""
     level = noise_level(points, topo, normals, n_rows)
     if level > NOISE_THRESHOLD:
         return 1.0, True
     if level <= min(LIGHT_FLOOR, LIGHT_NOISE * (1.0 - NOISE_BAND)):
         return 0.0, False
     fit = fit_noise_level(points, topo, normals, n_rows)
-    return (min(_ramp(level, LIGHT_NOISE), _ramp(fit, FIT_NOISE)),
-            level > LIGHT_FLOOR and fit > FIT_FLOOR)
+    w = min(_ramp(level, LIGHT_NOISE), _ramp(fit, FIT_NOISE))
+    light = level > LIGHT_FLOOR and fit > FIT_FLOOR
+    return (max(w, LIGHT_MIN_WEIGHT) if light else w), light
 
 
 def is_noisy(points: np.ndarray, topo: MeshTopology, normals: np.ndarray, n_rows: int) -> bool:

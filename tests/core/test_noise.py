@@ -68,7 +68,8 @@ def test_light_noise_floors_lie_below_the_ramps():
     (0.016, 0.009, 1.0, True),  # light noise, above both thresholds
     (0.0105, 0.009, 0.5, True),  # halfway up the first ramp (0.009 to 0.012)
     (0.016, 0.0065, 0.25, True),  # a quarter up the second (0.006 to 0.008)
-    (0.008, 0.004, 0.0, True),  # below the ramps, over both floors: averaged in a shot
+    (0.008, 0.004, 0.25, True),  # below the ramps, over both floors: a quarter denoised
+    (0.0095, 0.0061, 0.25, True),  # a little up both ramps (0.17, 0.05): still a quarter
     (0.008, 0.002, 0.0, False),  # the fit under its floor
 ])
 def test_noise_weight_ramps_up_to_the_light_noise_thresholds(monkeypatch, umbrella, fit, weight,

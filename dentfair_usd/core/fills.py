@@ -540,6 +540,14 @@ LIGHT_NOISE_JUDGE = 1
 # the temporal window's pop test). Within this relative band of each other's score the fill
 # is their blend (soft_choice): that shot 1.65 -> 0.78, irregular_30f 0.84 -> 0.78,
 # sphere_quad_10f 0.60 -> 0.59; the quality case sphere_quad 0.36 -> 0.38 with the same
-# residual; the sweep's clean cases unchanged, 7 noisy sheets -0.006 to +0.001. 0.1 and 0.2
-# gave 0.83 and 0.85 on sphere_quad_30f.
-CURVATURE_FILL_BAND = 0.05
+# residual; the sweep's clean cases unchanged, 7 noisy sheets -0.006 to +0.001 (0.1 and 0.2
+# gave 0.83 and 0.85 on sphere_quad_30f then). Since the zone is averaged over the window
+# the two scores wander within a few per cent of each other for many frames (sphere_quad_60f:
+# from frame 41 on, the gap 0-9 % and noisy), and a narrow band turns that wobble into the
+# blend's weight: 2026-12-20, 0.05 -> 0.15 took the clean shots' jitter sphere_quad at 10,
+# 20, 30, 40, 60 frames 0.36/0.61/0.75/0.92/1.44 -> 0.13/0.19/0.28/0.35/0.52, irregular
+# 0.09/0.22/0.40/0.47/0.64 -> 0.07/0.15/0.23/0.30/0.54, no other shot moved; the quality
+# case sphere_quad 0.051 -> 0.052 (jitter 0.180 -> 0.175), four clean sweep sheets -0.001
+# to -0.003, nothing else. 0.1 and 0.25: sphere_quad_60f 0.69 and 0.41, the quality case
+# 0.051 and 0.054.
+CURVATURE_FILL_BAND = 0.15

@@ -418,3 +418,22 @@ def test_light_noise_does_not_turn_the_clean_fill_s_judge(monkeypatch):
     assert states[0][0] < 1.0 and states[0][1]  # the clean fix, under light noise
     monkeypatch.setattr(fills, "LIGHT_NOISE_JUDGE", 0)
     assert residual() > 0.2
+
+
+def test_a_sphere_s_two_curvature_fills_blend_without_popping(monkeypatch):
+    """On a clean quad sphere the two curvature fills' scores wander within a few per cent of
+    each other over many frames; blended over a band of 5 % the blend's weight followed that
+    wobble (jitter 0.61 over 20 frames), over 15 % it does not (0.19)."""
+    from dentfair_usd.core import cases, fills, metrics
+
+    case = cases.sphere_groove(False, n_frames=20, n_lat=40, n_lon=80)  # the hold-out's sphere
+
+    def jitter() -> float:
+        fairer = DentFairer(case.face_vertex_counts, case.face_vertex_indices, case.n_vertices,
+                            DentFairOptions(mode=case.mode))
+        out = np.asarray(fairer.fix_sequence(list(case.dented), case.envelope))
+        return metrics.temporal_jitter_ratio(out, case.truth, case.dented, case.envelope)
+
+    assert jitter() < 0.3
+    monkeypatch.setattr(fills, "CURVATURE_FILL_BAND", 0.05)
+    assert jitter() > 0.5

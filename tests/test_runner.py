@@ -31,6 +31,21 @@ def _samples(path):
             for t in layer.ListTimeSamplesForPath(ap)}
 
 
+def _noise_states_of_run(src, out, overrides):
+    """``run_fix`` of ``src`` in this process, and the noise test's ``(weight, light)`` of
+    each of its calls."""
+    from dentfair_usd.core import fairing
+
+    states = []
+    real = fairing._noise_state
+    fairing._noise_state = lambda *a: states.append(state := real(*a)) or state
+    try:
+        run_fix(FixRequest(input=str(src), output=str(out), overrides=overrides))
+    finally:
+        fairing._noise_state = real
+    return states
+
+
 def _chunked(src, tmp_path, chunks, overrides):
     """The samples of ``--frames`` chunks of ``src``, each ``(frames, workers)``, run one by
     one and taken together; no sample may come from two chunks."""
@@ -465,7 +480,7 @@ def test_blended_frames_chunk_to_the_bytes_of_one_run(tmp_path):
     still write one run's bytes."""
     from dataclasses import replace
 
-    from dentfair_usd.core import cases, fairing
+    from dentfair_usd.core import cases
 
     case = cases.make_case("neck_quad")
     size = float(np.ptp(case.truth[0], axis=0).max())
@@ -473,14 +488,8 @@ def test_blended_frames_chunk_to_the_bytes_of_one_run(tmp_path):
     noisy = case.dented + np.random.default_rng(7).normal(0.0, 1e-4 * size,
                                                            case.dented.shape) * painted
     src = write_mesh_stage(tmp_path / "neck.usdc", case=replace(case, dented=noisy), frames=8)
-    weights = []
-    real = fairing._noise_state
-    fairing._noise_state = lambda *a: weights.append(state := real(*a)) or state
-    try:
-        window = {"temporal_window": 2}
-        run_fix(FixRequest(input=str(src), output=str(tmp_path / "all.usdc"), overrides=window))
-    finally:
-        fairing._noise_state = real
+    window = {"temporal_window": 2}
+    weights = _noise_states_of_run(src, tmp_path / "all.usdc", window)
     assert len(weights) >= 8 and all(0.0 < w < 1.0 for w, _ in weights)
     full = _samples(tmp_path / "all.usdc")
     chunks = (([1001.0, 1002.0, 1003.0], 2), ([1004.0, 1005.0, 1006.0, 1007.0, 1008.0], 1))
@@ -495,21 +504,14 @@ def test_a_shot_whose_noise_test_changes_its_mind_chunks_to_one_run(tmp_path):
     with this window of 2 samples on each side)."""
     from dataclasses import replace
 
-    from dentfair_usd.core import cases, fairing, metrics
+    from dentfair_usd.core import cases, metrics
 
     case = cases.make_case("neck_quad")
     shift = 3e4 * np.array([1.0, 0.3, -0.2])
     stored = (case.dented + shift).astype(np.float32).astype(np.float64)
     src = write_mesh_stage(tmp_path / "far.usdc", case=replace(case, dented=stored), frames=20)
-    states = []
-    real = fairing._noise_state
-    fairing._noise_state = lambda *a: states.append(state := real(*a)) or state
-    try:
-        window = {"temporal_window": 2}
-        run_fix(FixRequest(input=str(src), output=str(tmp_path / "all.usdc"), overrides=window))
-    finally:
-        fairing._noise_state = real
-    lights = [light for _, light in states]
+    window = {"temporal_window": 2}
+    lights = [light for _, light in _noise_states_of_run(src, tmp_path / "all.usdc", window)]
     assert any(lights) and not all(lights)
     full = _samples(tmp_path / "all.usdc")
     chunks = (([1013.0, 1014.0, 1015.0], 2), ([1016.0, 1017.0], 1))

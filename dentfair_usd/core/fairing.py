@@ -579,7 +579,8 @@ def _fix_frame(
     ``normals`` are the region's unit vertex normals of ``points``; ``half_width`` is
     :func:`.dent_zone`'s; ``state`` holds steps 1-2 where :func:`frame_analysis` computed them;
     ``zone`` is taken instead of :func:`.dent_zone`'s (:func:`frame_zone`); ``light``: the
-    input carries light noise (:func:`.noise_state`), which the fill's judge allows for."""
+    input carries light noise (:func:`.noise_state`), which the judge of a fix of the input
+    allows for (a denoised fix takes the anisotropic fill unjudged)."""
     input_normals = normals
     seeded = _seed_frame(points, envelope, options, regions, left_handed, denoised, normals,
                          state)
@@ -655,7 +656,7 @@ def _fix_frame(
         fill = "biharmonic" if denoised and options.fill == "auto" else options.fill
         surface = 0.5 * (k1 + k2) if options.curvature_guidance > 0 else None
         solved, n_solved = converged_fill(p, p_in, free, region, tensors, normals, fill, hold,
-                                          sigma * h, surface, light_noise=light and not denoised)
+                                          sigma * h, surface, light_noise=light)
         weight = envelope_weight(e, options.envelope_sweeps)
         if denoised:
             # The denoising moves along the denoised surface's normals, as on a frame without

@@ -392,10 +392,11 @@ def test_unpainted_rows_keep_their_bits_even_negative_zero(neck, strength):
 
 
 def test_light_noise_does_not_turn_the_clean_fill_s_judge(monkeypatch):
-    """The triangulated neck under noise of 0.01 % of its size takes the clean path (below
-    the denoising thresholds). The judge read the noise for shape and kept the triharmonic
-    fill (residual 0.37); reading the candidates' curvature averaged over an umbrella it keeps
-    the anisotropic fill, as on the clean frame (0.03)."""
+    """The triangulated neck under noise of 0.01 % of its size is fixed mostly on the clean
+    path (below the denoising thresholds; a quarter denoised). The judge read the noise for
+    shape and kept the triharmonic fill (residual 0.29 with the quarter, 0.37 before it);
+    reading the candidates' curvature averaged over an umbrella it keeps the anisotropic
+    fill, as on the clean frame (0.022)."""
     from dentfair_usd.core import cases, fairing, fills, metrics
 
     case = cases.make_case("neck_tri")

@@ -84,14 +84,12 @@ class Region:
     def fiedler(self) -> np.ndarray | None:
         """(M,) the Fiedler vector of the local umbrella graph (:func:`fiedler_vector`),
         whose order on a system's unknowns is the fill's candidate banded ordering; computed
-        on first use, once per region (0.16-0.51 s on the speed benchmark's 11.6k local vertices),
+        on first use, once per region (0.05-0.51 s on the speed benchmark's 11.6k local vertices),
         and None above ``SPECTRAL_MAX_VERTICES`` (the systems go to SuperLU there anyway)."""
         t = self.topology
         if t.n_vertices > SPECTRAL_MAX_VERTICES:
             return None
-        return fiedler_vector(sp.csr_matrix((np.ones(t.umbrella_rows.size),
-                                             (t.umbrella_rows, t.umbrella_indices)),
-                                            shape=(t.n_vertices, t.n_vertices)))
+        return fiedler_vector(t.adjacency)
 
 
 # Regions up to this many local vertices get a spectral candidate ordering for their banded

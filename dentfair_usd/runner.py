@@ -625,13 +625,15 @@ def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None
     zone (:func:`zone_of`) grown by the Theil-Sen line of the window's half-widths at it
     (:func:`~dentfair_usd.core.temporal.half_widths_at`), and a fix task is made once the
     zones within ``KZ`` of its sample are read, with its half-widths, its own analysis (which
-    it does not repeat) and the average of those zones
+    it does not repeat, its seed confidence read over its window:
+    :func:`~dentfair_usd.core.temporal.confidence_at`) and the average of those zones
     (:func:`~dentfair_usd.core.temporal.zone_average`). A chunk analyses the same windows as
-    one run over the shot, so it fixes its frames with the same half-widths and zones. About
-    ``K + KZ`` samples' analyses (and the first pass's queue) and ``2 KZ + 1`` zones are held
-    at once; the half-widths, two floats a sample, of the whole run.
+    one run over the shot, so it fixes its frames with the same half-widths, confidences and
+    zones. About ``K + KZ`` samples' analyses (and the first pass's queue) and ``2 KZ + 1``
+    zones are held at once; the half-widths and confidences, three floats a sample, of the
+    whole run.
     """
-    from .core.temporal import half_widths_at, zone_average, zone_window
+    from .core.temporal import confidence_at, half_widths_at, zone_average, zone_window
 
     def task(t: float | None, first: dict) -> Task:
         return (input_path, t, tuple(by_time[t]),
@@ -656,6 +658,7 @@ def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None
                  strict=True)
     measured = -1  # the index in first_times analysed up to
     widths: dict[str, dict[float | None, HalfWidths]] = {p.path: {} for p in reading}
+    confidences: dict[str, dict[float | None, float | None]] = {p.path: {} for p in reading}
     fixed = {(p.path, t) for p in reading for t in (*p.times, *p.context)}
     zoned = set()  # the samples whose zone a fix averages: the fixed ones and their neighbours
     for plan in reading:
@@ -673,6 +676,11 @@ def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None
         lo, hi = max(0, j - k), min(len(ts), j + k + 1)
         return half_widths_at([widths[plan.path][ts[x]] for x in range(lo, hi)], j - lo, k)
 
+    def confidence(plan: Any, j: int) -> float | None:
+        ts, k = samples[plan.path], plan.options.temporal_window
+        lo, hi = max(0, j - k), min(len(ts), j + k + 1)
+        return confidence_at([confidences[plan.path][ts[x]] for x in range(lo, hi)], j - lo, k)
+
     for t in times:
         mine = [p for p in by_time[t] if p.path in widths]
         need = index.get(t, -1)
@@ -684,6 +692,7 @@ def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None
             measured = index[at]
             for path, analysis in outputs:
                 widths[path][at] = (None, None) if analysis is None else analysis.half_widths
+                confidences[path][at] = None if analysis is None else analysis.confidence
                 if (path, at) in zoned:  # every fixed sample is in its own window
                     kept[path, at] = analysis
         first = {}
@@ -702,7 +711,10 @@ def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None
                     at = trend(plan, j)
                     read[s] = at, zone_of(input_path, plan, s, a, at)
             zone = zone_average([read[ts[j]][1] for j in range(lo, hi)], i - lo, kz)
-            first[plan.path] = (read[t][0], kept.pop((plan.path, t), None), zone)
+            own = kept.pop((plan.path, t), None)
+            if own is not None:  # its seed confidence read over the window
+                own = own.with_confidence(confidence(plan, i))
+            first[plan.path] = (read[t][0], own, zone)
         yield task(t, first)
 
 

@@ -230,12 +230,18 @@ def _compute(kind: str, reader, plan, counts: np.ndarray, indices: np.ndarray): 
     first pass on the sample ``K + KZ`` ahead (read from the stage again, as the job's first
     pass does: ``DentFairer.analyse``), the zone of the sample ``KZ`` ahead grown by the
     half-width read over its window (``DentFairer.zone``), then the frame's fix with the
-    half-width read over its window, its own analysis and the average of the zones within
-    ``KZ`` (``core.temporal.zone_average``); the first call also does the first samples'.
+    half-width read over its window, its own analysis (its soft seeds' confidence read over
+    the window, ``core.temporal.confidence_at``) and the average of the zones within ``KZ``
+    (``core.temporal.zone_average``); the first call also does the first samples'.
     """
     if kind == "product":
         from dentfair_usd.core import DentFairer
-        from dentfair_usd.core.temporal import half_widths_at, zone_average, zone_window
+        from dentfair_usd.core.temporal import (
+            confidence_at,
+            half_widths_at,
+            zone_average,
+            zone_window,
+        )
 
         fairer = DentFairer(counts, indices, plan.n_points, plan.options,
                             left_handed=plan.left_handed)
@@ -245,6 +251,7 @@ def _compute(kind: str, reader, plan, counts: np.ndarray, indices: np.ndarray): 
         samples = sorted({*plan.times, *plan.context, *plan.measure})
         where = {t: i for i, t in enumerate(samples)}
         measured: list = []  # every analysed sample's half-widths
+        confidences: list = []  # and its soft seeds' confidence
         analyses: dict = {}  # the analyses of samples not fixed yet
         zones: dict = {}  # the zones of samples within kz of the next fixes
 
@@ -257,6 +264,7 @@ def _compute(kind: str, reader, plan, counts: np.ndarray, indices: np.ndarray): 
                 a = fairer.analyse(p, e)
                 analyses[len(measured)] = a
                 measured.append((None, None) if a is None else a.half_widths)
+                confidences.append(None if a is None else a.confidence)
             lo, hi = max(0, i - kz), min(len(samples), i + kz + 1)
             for j in [j for j in zones if j < lo]:
                 del zones[j]
@@ -265,8 +273,10 @@ def _compute(kind: str, reader, plan, counts: np.ndarray, indices: np.ndarray): 
                     zones[j] = fairer.zone(reader.envelope(plan, samples[j]), analyses[j],
                                            half_widths_at(measured, j, k))
             zone = zone_average([zones[j] for j in range(lo, hi)], i - lo, kz)
-            return fairer.fix(pts, env, half_widths_at(measured, i, k), analyses.pop(i),
-                              zone).points
+            own = analyses.pop(i)
+            if own is not None:
+                own = own.with_confidence(confidence_at(confidences, i, k))
+            return fairer.fix(pts, env, half_widths_at(measured, i, k), own, zone).points
     elif kind == "peer":
         import trimesh
         from trimesh.smoothing import filter_laplacian, laplacian_calculation

@@ -455,6 +455,44 @@ def test_temporal_window_chunks_write_what_one_run_writes(noisy_stage, tmp_path)
     assert sorted(end) == end_frames and all(end[t] == full[t] for t in end_frames)
 
 
+def test_soft_seed_confidences_are_read_over_the_window_as_fix_sequence_reads_them(
+        tmp_path, monkeypatch):
+    """The irregular saddle with baked noise finds its faint groove by a soft seed group on
+    its first frames (confidences below 1): a run writes what ``DentFairer.fix_sequence``
+    computes, each frame's fill scaled by the confidence read over its window, and a chunk
+    writes the same bytes on 1 worker and on 2."""
+    from pxr import Sdf
+
+    from dentfair_usd.core import DentFairer, cases, temporal
+    from dentfair_usd.core.options import DentFairOptions
+
+    case = cases.baked_noise(cases.make_case("irregular_noisy"))
+    src = write_mesh_stage(tmp_path / "saddle.usdc", case=case, frames=7)
+    window = {"temporal_window": 2}
+    run_fix(FixRequest(input=str(src), output=str(tmp_path / "all.usdc"), overrides=window))
+    full = _samples(tmp_path / "all.usdc")
+    layer = Sdf.Layer.FindOrOpen(str(tmp_path / "all.usdc"))
+    got = np.stack([np.asarray(layer.QueryTimeSample(Sdf.Path(PRIM + ".points"), 1001.0 + t))
+                    for t in range(7)])
+    fairer = DentFairer(case.face_vertex_counts, case.face_vertex_indices,
+                        case.topology.n_vertices, DentFairOptions(mode=case.mode, **window))
+    frames = case.dented[:7].astype(np.float32)
+    env = case.envelope.astype(np.float32)
+    own = [fairer.analyse(p, env).confidence for p in frames]
+    assert min(own) < 1.0 and own != [temporal.confidence_at(own, t, 2) for t in range(7)]
+    want = fairer.fix_sequence(frames, env)
+    # The same but for the rounding of the window's parts, which a run carries in float32.
+    assert np.abs(got - want).max() < 1e-6
+    monkeypatch.setattr(temporal, "confidence_at", lambda measured, t, k: measured[t])
+    assert np.abs(fairer.fix_sequence(frames, env) - want).max() > 1e-3  # each frame's own
+    monkeypatch.undo()
+    for n in (1, 2):
+        out = tmp_path / f"chunk{n}.usdc"
+        run_fix(FixRequest(input=str(src), output=str(out), frames=[1003.0], workers=n,
+                           overrides=window))
+        assert _samples(out) == {1003.0: full[1003.0]}
+
+
 def test_sub_frame_chunks_write_what_one_run_writes(noisy_stage, tmp_path):
     """The noisy neck's 9 samples as quarter frames 1001-1003 (a sublayer offset and scale):
     whole-frame chunks take every sample once, their window's context included, and write

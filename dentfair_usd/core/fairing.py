@@ -223,7 +223,9 @@ NOISY_MIN_COMPONENT = 12
 # 0.944 -> 0.380). The price: on the test suite's dent-free noisy neck, 20 of 24 noise draws
 # get a fill (11 of 24 with the hard cut alone) of at most 0.010 (1.5 noise sigmas), the
 # same as before, and the mean distance to the cylinder is unchanged (0.00254). 6 gave
-# 0.2467 and 2.10, at 23 of 24 draws.
+# 0.2467 and 2.10, at 23 of 24 draws. With a temporal window the confidence is read over it
+# (temporal.confidence_at): a group that grows and shrinks under a valley that stays made
+# the fill step where the window could not smooth it.
 NOISY_SOFT_COMPONENT = 8
 # On a denoised surface the curvature the zone is read from is averaged over 4 more rings
 # (and its anomaly cut at zone.NOISY_ANOMALY), so residual noise does not break the anomaly up
@@ -424,6 +426,21 @@ class FrameAnalysis(NamedTuple):
     half_widths: tuple[float | None, float | None]
     """the dent's half-width in rings each reads (:func:`.zone_half_width`), None where that
     fix is not taken, finds no seeds or grows no zone"""
+
+    @property
+    def confidence(self) -> float | None:
+        """The denoised fix's seed confidence (the fill's scale, :func:`.seed_confidence`),
+        None where the frame takes no such fix or it finds no seeds."""
+        found = self.noisy
+        return None if found is None or found.seeds.size == 0 else float(found.confidence)
+
+    def with_confidence(self, confidence: float | None) -> FrameAnalysis:
+        """This analysis with the denoised fix's seed confidence replaced (the temporal
+        window's, :func:`~dentfair_usd.core.temporal.confidence_at`); unchanged where it has
+        none or ``confidence`` is None."""
+        if confidence is None or self.confidence is None:
+            return self
+        return self._replace(noisy=self.noisy._replace(confidence=float(confidence)))
 
 
 def _seed_frame(

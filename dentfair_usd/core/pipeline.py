@@ -196,12 +196,21 @@ class DentFairer:
         -------
         (F, N, 3) float64
         """
-        from .temporal import filter_results, half_width_trends, zone_average, zone_window
+        from .temporal import (
+            confidence_at,
+            filter_results,
+            half_width_trends,
+            zone_average,
+            zone_window,
+        )
 
         k = self.options.temporal_window
         if not self.reads_half_widths(envelope):
             return filter_results([self.fix(p, envelope) for p in frames], k)
         analyses = [self.analyse(p, envelope) for p in frames]
+        confidences = [None if a is None else a.confidence for a in analyses]
+        analyses = [a if a is None else a.with_confidence(confidence_at(confidences, t, k))
+                    for t, a in enumerate(analyses)]
         widths = half_width_trends([a.half_widths for a in analyses], k)
         zones = [self.zone(envelope, a, w) for a, w in zip(analyses, widths, strict=True)]
         kz = zone_window(k)

@@ -24,7 +24,9 @@ window's ``2 K + 1`` samples, so a farm chunk also computes the ``K`` samples pa
 (up to ``2 K`` toward the middle near a shot's end) and writes the same points as one run
 over the whole shot. Before any of that, each frame's fix grows the dent's zone by the
 half-width read over the same window (:func:`half_width_trend` of every sample's reading, a
-first pass), so a chunk reads the half-widths of ``K`` samples more past those.
+first pass), so a chunk reads the half-widths of ``K`` samples more past those, and scales
+the fill of a denoised frame's soft seeds by their confidence read over it too
+(:func:`confidence_at`).
 
 Everything here is plain arrays: ``(N, 3)`` float points and normals of one mesh, one frame at
 a time.
@@ -40,7 +42,7 @@ import numpy as np
 
 __all__ = ["rotate_between", "window_weights", "end_weights", "trend_weights", "pop_ratio",
            "steady_share", "steadied_weights", "half_width_trend", "half_widths_at",
-           "half_width_trends", "zone_window", "zone_average",
+           "half_width_trends", "confidence_at", "zone_window", "zone_average",
            "TemporalWindow", "filter_sequence", "filter_results"]
 
 # At a shot's ends the window is shifted inward to its full 2 K + 1 samples and its weights
@@ -549,6 +551,43 @@ def half_width_trends(measured: Sequence[tuple[float | None, ...]], half_width: 
     (F,) tuples of float or None
     """
     return [half_widths_at(measured, t, half_width) for t in range(len(measured))]
+
+
+def confidence_at(measured: Sequence[float | None], t: int, half_width: int) -> float | None:
+    """A denoised frame's seed confidence read over its window: the mean of the confidences
+    of the samples within ``half_width`` of sample ``t`` that have seeds, with the triangular
+    weights of :func:`window_weights`.
+
+    A faint valley found by a group of 8-11 seeds gets a confidence of 0.2-0.8 on that frame
+    (:func:`~dentfair_usd.core.seeds.seed_confidence`), and the group grows and shrinks from
+    frame to frame while the valley stays: the fill scaled by it stepped where the window
+    could not smooth it (baked noise, the irregular saddle: confidences 0.6, 0.6, 0.8, 1, ...,
+    1, 0.6, 1). Read over the window, a frame's soft group counts for as much as the valley's
+    evidence around it. A sample without seeds does not count: it has no fill to scale.
+
+    Parameters
+    ----------
+    measured : (F,) float or None
+        Per sample of a run of consecutive samples,
+        :attr:`~dentfair_usd.core.fairing.FrameAnalysis.confidence`; only those within
+        ``half_width`` of ``t`` are read.
+    t : int
+    half_width : int >= 0
+
+    Returns
+    -------
+    float in [0, 1], or None where sample ``t`` has none; exactly the sample's own where the
+    window's agree.
+    """
+    if measured[t] is None:
+        return None
+    lo, hi = max(0, t - half_width), min(len(measured), t + half_width + 1)
+    have = [(j - t, float(measured[j])) for j in range(lo, hi) if measured[j] is not None]
+    offsets, values = (np.array(a) for a in zip(*have, strict=True))
+    if np.all(values == values[0]):  # exactly the frame's own (a window of full groups: 1)
+        return float(values[0])
+    w = window_weights(offsets, half_width)
+    return float(w @ values / w.sum())
 
 
 def zone_window(half_width: int) -> int:

@@ -123,6 +123,34 @@ def test_frame_zone_grows_with_the_half_width_and_needs_a_fix_of_the_input(neck,
     assert fairing.frame_zone(neck.envelope, noisy, hw, options, regions) is None
 
 
+def test_the_analysis_confidence_scales_the_denoised_fill(neck, monkeypatch):
+    """A denoised frame's analysis gives its seed confidence, and the fix scales the fill by
+    the one the analysis carries (the temporal window's, with_confidence); a frame without a
+    denoised fix has none, and with_confidence leaves it as it is."""
+    import dentfair_usd.core.fairing as fairing
+    from dentfair_usd.core.options import DentFairOptions
+
+    options = DentFairOptions(temporal_window=5)
+    regions = fairing.RegionCache(MeshTopology(len(neck.dented), neck.counts, neck.indices))
+    clean = fairing.frame_analysis(neck.dented, neck.envelope, options, regions)
+    assert clean.confidence is None and clean.with_confidence(0.5) is clean
+    monkeypatch.setattr(fairing, "noise_state", lambda *a, **k: (1.0, False))
+    noisy = fairing.frame_analysis(neck.dented, neck.envelope, options, regions)
+    assert noisy.noisy.seeds.size > 0 and noisy.confidence == 1.0
+    assert noisy.with_confidence(None) is noisy
+    half = noisy.with_confidence(0.5)
+    assert half.confidence == 0.5 and noisy.confidence == 1.0
+
+    def fill(analysis):
+        return fairing.dentfair_frame(neck.dented, neck.envelope, regions.topo, options,
+                                      regions, half_widths=analysis.half_widths,
+                                      analysis=analysis)[2]
+
+    full = fill(noisy)
+    assert np.abs(full).max() > 1e-3
+    np.testing.assert_allclose(fill(half), 0.5 * full, rtol=1e-12, atol=1e-15)
+
+
 def test_the_analysis_keeps_the_fronts_rings_for_the_zone_and_the_fix(neck, monkeypatch):
     """The analysis's advancing-front rings are the seeds' front_rings; frame_zone and the fix
     read them instead of computing them again."""

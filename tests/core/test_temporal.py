@@ -4,6 +4,7 @@ import pytest
 from dentfair_usd.core import temporal
 from dentfair_usd.core.temporal import (
     TemporalWindow,
+    confidence_at,
     end_weights,
     filter_results,
     filter_sequence,
@@ -401,6 +402,21 @@ def test_half_width_trends_cut_the_window_at_the_run_s_ends_and_keep_each_path_a
     # One sample's, read off only its window's readings (what the job's first pass holds).
     assert half_widths_at(measured[1:6], 2, 2) == got[3]
     assert half_widths_at(measured, 7, 2) == got[7]
+
+
+def test_confidence_at_is_the_triangle_mean_of_the_seeded_samples_of_its_window():
+    measured = [0.6, 0.6, 0.8, 1.0, None, 1.0, 1.0, 0.2, 1.0]
+    # Sample 7's soft group, read over +-2: samples 5, 6, 7, 8 (weights 1, 2, 3, 2).
+    assert confidence_at(measured, 7, 2) == pytest.approx((1.0 + 2.0 + 0.6 + 2.0) / 8.0)
+    # A sample without seeds has none, and counts for nothing in its neighbours' windows.
+    assert confidence_at(measured, 4, 2) is None
+    assert confidence_at(measured, 3, 2) == pytest.approx((0.6 + 1.6 + 3.0 + 1.0) / 7.0)
+    # Cut at the run's ends; a window of 0, or of one seeded sample, is the sample's own.
+    assert confidence_at(measured, 0, 2) == pytest.approx((1.8 + 1.2 + 0.8) / 6.0)
+    assert [confidence_at(measured, t, 0) for t in range(9)] == measured
+    assert confidence_at([None, 0.4, None], 1, 1) == 0.4
+    # Only the window is read (what the job's first pass holds about a sample).
+    assert confidence_at(measured[5:9], 2, 2) == confidence_at(measured, 7, 2)
 
 
 def test_zone_average_weights_the_window_by_a_triangle_over_one_region():

@@ -27,9 +27,9 @@ every selected noisy case again with frame 0's noise carried by the surface to e
 changes over time are then the dent's alone, and the jitter ratio is measured against them.
 The ``dentfair`` rows go through its temporal window (``--temporal-window K``, default the
 option's) as ``dentfair fix`` writes them: each frame fixed with the dent's half-width read
-over the window (``DentFairer.analyse``, ``core.temporal.half_width_trends``), its soft
-seeds' confidence read over it (``core.temporal.confidence_at``) and its zone averaged over
-it (``DentFairer.zone``, ``core.temporal.zone_average``), then
+over the window and its soft seeds' confidence read over it (``DentFairer.analyse``,
+``core.pipeline.read_over_window``) and its zone averaged over it (``DentFairer.zone``,
+``core.temporal.zone_average``), then
 averaged where its region was denoised or its clean corrections pop
 (``core.temporal.filter_results``); where that changed anything a ``dentfair per frame`` row
 shows each frame fixed on its own;
@@ -74,11 +74,14 @@ from dentfair_usd.core import metrics  # noqa: E402
 from dentfair_usd.core.fairing import envelope_weight  # noqa: E402
 from dentfair_usd.core.normals import vertex_normals  # noqa: E402
 from dentfair_usd.core.options import DentFairOptions  # noqa: E402
-from dentfair_usd.core.pipeline import DentFairer, FrameResult, remove_dents  # noqa: E402
+from dentfair_usd.core.pipeline import (  # noqa: E402
+    DentFairer,
+    FrameResult,
+    read_over_window,
+    remove_dents,
+)
 from dentfair_usd.core.temporal import (  # noqa: E402
-    confidence_at,
     filter_results,
-    half_width_trends,
     zone_average,
     zone_window,
 )
@@ -224,13 +227,7 @@ def bench_case(case: case_lib.DentCase, methods: list[str], window: int | None =
             zones = [None] * len(D)
             if windowed:  # the first pass: the dent's half-width and zone over the window
                 t0 = time.perf_counter()
-                analyses = [run.analyse(d) for d in D]
-                confidences = [None if a is None else a.confidence for a in analyses]
-                analyses = [a if a is None else
-                            a.with_confidence(confidence_at(confidences, t, window))
-                            for t, a in enumerate(analyses)]
-                widths = half_width_trends([(None, None) if a is None else a.half_widths
-                                            for a in analyses], window)
+                analyses, widths = read_over_window([run.analyse(d) for d in D], window)
                 own = [run.zone(a, w) for a, w in zip(analyses, widths, strict=True)]
                 zones = [zone_average(own, t, zone_window(window)) for t in range(len(D))]
                 elapsed += time.perf_counter() - t0

@@ -18,7 +18,8 @@ from .smoothing import laplacian_smooth, taubin_smooth
 from .topology import MeshTopology
 from .zone import Zone
 
-__all__ = ["FrameResult", "DentFairer", "remove_dents", "validate_points", "validate_envelope"]
+__all__ = ["FrameResult", "DentFairer", "read_over_window", "remove_dents", "validate_points",
+           "validate_envelope"]
 
 
 @dataclass(frozen=True)
@@ -196,22 +197,12 @@ class DentFairer:
         -------
         (F, N, 3) float64
         """
-        from .temporal import (
-            confidence_at,
-            filter_results,
-            half_width_trends,
-            zone_average,
-            zone_window,
-        )
+        from .temporal import filter_results, zone_average, zone_window
 
         k = self.options.temporal_window
         if not self.reads_half_widths(envelope):
             return filter_results([self.fix(p, envelope) for p in frames], k)
-        analyses = [self.analyse(p, envelope) for p in frames]
-        confidences = [None if a is None else a.confidence for a in analyses]
-        analyses = [a if a is None else a.with_confidence(confidence_at(confidences, t, k))
-                    for t, a in enumerate(analyses)]
-        widths = half_width_trends([a.half_widths for a in analyses], k)
+        analyses, widths = read_over_window([self.analyse(p, envelope) for p in frames], k)
         zones = [self.zone(envelope, a, w) for a, w in zip(analyses, widths, strict=True)]
         kz = zone_window(k)
         return filter_results([self.fix(p, envelope, w, a, zone_average(zones, t, kz))
@@ -291,6 +282,35 @@ class DentFairer:
         e = validate_envelope(envelope, self.topology.n_vertices)
         return (opt.method == "dentfair" and opt.iterations == 0 and opt.temporal_window > 0
                 and bool(np.any(e > 0)) and float(opt.strength) != 0.0)
+
+
+def read_over_window(analyses: list[FrameAnalysis | None], half_width: int
+                     ) -> tuple[list[FrameAnalysis | None], list[tuple[float | None, ...]]]:
+    """What the first pass of a temporal window reads over it, for a run of consecutive
+    samples: each sample's analysis with its soft seeds' confidence read over the window
+    (:func:`~.temporal.confidence_at`), and the dent's half-widths' trend at each sample
+    (:func:`~.temporal.half_width_trends`), which its zone grows by.
+
+    Parameters
+    ----------
+    analyses : (F,) FrameAnalysis or None
+        :meth:`DentFairer.analyse` of each sample.
+    half_width : int >= 0
+        The window's ``K``.
+
+    Returns
+    -------
+    analyses : (F,) FrameAnalysis or None
+    half_widths : (F,) tuples of float or None
+    """
+    from .temporal import confidence_at, half_width_trends
+
+    confidences = [None if a is None else a.confidence for a in analyses]
+    read = [a if a is None else a.with_confidence(confidence_at(confidences, t, half_width))
+            for t, a in enumerate(analyses)]
+    widths = half_width_trends([(None, None) if a is None else a.half_widths for a in read],
+                               half_width)
+    return read, widths
 
 
 def remove_dents(

@@ -300,6 +300,32 @@ def test_a_denoised_frame_is_its_seedless_denoising_plus_its_fill():
     assert np.allclose(res.points - res.fill, bare.points, atol=1e-12)
 
 
+def test_read_over_window_reads_the_confidences_and_the_half_widths_over_the_window():
+    """Each analysis comes back with its soft seeds' confidence read over the window and the
+    half-widths' trend beside it; samples without an analysis stay None."""
+    from dentfair_usd.core.fairing import FrameAnalysis, PathState
+    from dentfair_usd.core.pipeline import read_over_window
+    from dentfair_usd.core.temporal import confidence_at, half_width_trends
+
+    def analysis(confidence, seeded=True, width=3.0):
+        state = PathState(None, None, None, np.zeros(2), np.zeros(2), 1.0,
+                          np.array([0] if seeded else [], dtype=np.int64), np.ones(1), confidence)
+        return FrameAnalysis(np.zeros((2, 3)), (1.0, False), None, state, (None, width))
+
+    own = [analysis(0.6, width=3.0), analysis(1.0, width=3.2), None,
+           analysis(0.4, seeded=False, width=3.1), analysis(0.2, width=3.6)]
+    read, widths = read_over_window(own, 2)
+    measured = [None if a is None else a.confidence for a in own]
+    assert measured == [0.6, 1.0, None, None, 0.2]
+    assert [None if a is None else a.confidence for a in read] == [
+        confidence_at(measured, t, 2) for t in range(5)]
+    assert read[0].confidence == pytest.approx((3 * 0.6 + 2 * 1.0) / 5)
+    assert read[2] is None and read[3] is own[3]  # no seeds: nothing to read
+    assert widths == half_width_trends(
+        [(None, None) if a is None else a.half_widths for a in own], 2)
+    assert [None if a is None else a.confidence for a in read_over_window(own, 0)[0]] == measured
+
+
 def test_fix_sequence_is_the_per_frame_fix_through_the_temporal_window():
     """Each frame fixed with the dent's half-width read over the window, then filtered."""
     from dentfair_usd.core import cases

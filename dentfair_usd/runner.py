@@ -671,15 +671,17 @@ def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None
     # Per mesh and sample: the half-widths' trend there and the zone grown by it.
     zones: dict[str, dict[float | None, tuple[HalfWidths, Any]]] = {p.path: {} for p in reading}
 
-    def trend(plan: Any, j: int) -> HalfWidths:
+    def around(plan: Any, j: int, readings: dict) -> tuple[list, int, int]:
+        """The window's readings around sample ``j``, ``j``'s place in them, and ``K``."""
         ts, k = samples[plan.path], plan.options.temporal_window
         lo, hi = max(0, j - k), min(len(ts), j + k + 1)
-        return half_widths_at([widths[plan.path][ts[x]] for x in range(lo, hi)], j - lo, k)
+        return [readings[plan.path][ts[x]] for x in range(lo, hi)], j - lo, k
+
+    def trend(plan: Any, j: int) -> HalfWidths:
+        return half_widths_at(*around(plan, j, widths))
 
     def confidence(plan: Any, j: int) -> float | None:
-        ts, k = samples[plan.path], plan.options.temporal_window
-        lo, hi = max(0, j - k), min(len(ts), j + k + 1)
-        return confidence_at([confidences[plan.path][ts[x]] for x in range(lo, hi)], j - lo, k)
+        return confidence_at(*around(plan, j, confidences))
 
     for t in times:
         mine = [p for p in by_time[t] if p.path in widths]

@@ -625,15 +625,23 @@ def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None
     zone (:func:`zone_of`) grown by the Theil-Sen line of the window's half-widths at it
     (:func:`~dentfair_usd.core.temporal.half_widths_at`), and a fix task is made once the
     zones within ``KZ`` of its sample are read, with its half-widths, its own analysis (which
-    it does not repeat, its seed confidence read over its window:
-    :func:`~dentfair_usd.core.temporal.confidence_at`) and the average of those zones
+    it does not repeat, its seed confidence and its denoised fix's diffusion tensors read
+    over its window: :func:`~dentfair_usd.core.temporal.confidence_at`, ``tensor_average``)
+    and the average of those zones
     (:func:`~dentfair_usd.core.temporal.zone_average`). A chunk analyses the same windows as
     one run over the shot, so it fixes its frames with the same half-widths, confidences and
     zones. About ``K + KZ`` samples' analyses (and the first pass's queue) and ``2 KZ + 1``
-    zones are held at once; the half-widths and confidences, three floats a sample, of the
-    whole run.
+    zones are held at once, and the tensors of about ``2 K + KZ + 1`` denoised samples (72
+    bytes a region vertex each); the half-widths and confidences, three floats a sample, of
+    the whole run.
     """
-    from .core.temporal import confidence_at, half_widths_at, zone_average, zone_window
+    from .core.temporal import (
+        confidence_at,
+        half_widths_at,
+        tensor_average,
+        zone_average,
+        zone_window,
+    )
 
     def task(t: float | None, first: dict) -> Task:
         return (input_path, t, tuple(by_time[t]),
@@ -659,6 +667,8 @@ def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None
     measured = -1  # the index in first_times analysed up to
     widths: dict[str, dict[float | None, HalfWidths]] = {p.path: {} for p in reading}
     confidences: dict[str, dict[float | None, float | None]] = {p.path: {} for p in reading}
+    # A denoised fix's diffusion tensors, per sample not yet behind every later fix's window.
+    tensors: dict[str, dict[float | None, np.ndarray | None]] = {p.path: {} for p in reading}
     fixed = {(p.path, t) for p in reading for t in (*p.times, *p.context)}
     zoned = set()  # the samples whose zone a fix averages: the fixed ones and their neighbours
     for plan in reading:
@@ -695,6 +705,7 @@ def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None
             for path, analysis in outputs:
                 widths[path][at] = (None, None) if analysis is None else analysis.half_widths
                 confidences[path][at] = None if analysis is None else analysis.confidence
+                tensors[path][at] = None if analysis is None else analysis.tensors
                 if (path, at) in zoned:  # every fixed sample is in its own window
                     kept[path, at] = analysis
         first = {}
@@ -714,8 +725,15 @@ def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None
                     read[s] = at, zone_of(input_path, plan, s, a, at)
             zone = zone_average([read[ts[j]][1] for j in range(lo, hi)], i - lo, kz)
             own = kept.pop((plan.path, t), None)
-            if own is not None:  # its seed confidence read over the window
+            if own is not None:  # its seed confidence and its tensors read over the window
                 own = own.with_confidence(confidence(plan, i))
+                if own.tensors is not None:
+                    own = own.with_tensors(tensor_average(*around(plan, i, tensors),
+                                                          own.noisy.normals))
+            held = tensors[plan.path]
+            k = plan.options.temporal_window
+            for s in [s for s in held if where[plan.path][s] < i - k]:  # behind every later fix
+                del held[s]
             first[plan.path] = (read[t][0], own, zone)
         yield task(t, first)
 

@@ -230,8 +230,9 @@ def _compute(kind: str, reader, plan, counts: np.ndarray, indices: np.ndarray): 
     first pass on the sample ``K + KZ`` ahead (read from the stage again, as the job's first
     pass does: ``DentFairer.analyse``), the zone of the sample ``KZ`` ahead grown by the
     half-width read over its window (``DentFairer.zone``), then the frame's fix with the
-    half-width read over its window, its own analysis (its soft seeds' confidence read over
-    the window, ``core.temporal.confidence_at``) and the average of the zones within ``KZ``
+    half-width read over its window, its own analysis (its soft seeds' confidence and its
+    denoised fix's tensors read over the window, ``core.temporal.confidence_at``,
+    ``tensor_average``) and the average of the zones within ``KZ``
     (``core.temporal.zone_average``); the first call also does the first samples'.
     """
     if kind == "product":
@@ -239,6 +240,7 @@ def _compute(kind: str, reader, plan, counts: np.ndarray, indices: np.ndarray): 
         from dentfair_usd.core.temporal import (
             confidence_at,
             half_widths_at,
+            tensor_average,
             zone_average,
             zone_window,
         )
@@ -252,6 +254,7 @@ def _compute(kind: str, reader, plan, counts: np.ndarray, indices: np.ndarray): 
         where = {t: i for i, t in enumerate(samples)}
         measured: list = []  # every analysed sample's half-widths
         confidences: list = []  # and its soft seeds' confidence
+        tensors: dict = {}  # and its denoised fix's tensors, while a later fix's window holds it
         analyses: dict = {}  # the analyses of samples not fixed yet
         zones: dict = {}  # the zones of samples within kz of the next fixes
 
@@ -265,6 +268,7 @@ def _compute(kind: str, reader, plan, counts: np.ndarray, indices: np.ndarray): 
                 analyses[len(measured)] = a
                 measured.append((None, None) if a is None else a.half_widths)
                 confidences.append(None if a is None else a.confidence)
+                tensors[len(measured) - 1] = None if a is None else a.tensors
             lo, hi = max(0, i - kz), min(len(samples), i + kz + 1)
             for j in [j for j in zones if j < lo]:
                 del zones[j]
@@ -276,6 +280,11 @@ def _compute(kind: str, reader, plan, counts: np.ndarray, indices: np.ndarray): 
             own = analyses.pop(i)
             if own is not None:
                 own = own.with_confidence(confidence_at(confidences, i, k))
+                if own.tensors is not None:
+                    near = [tensors.get(j) for j in range(len(measured))]
+                    own = own.with_tensors(tensor_average(near, i, k, own.noisy.normals))
+            for j in [j for j in tensors if j < i - k]:
+                del tensors[j]
             return fairer.fix(pts, env, half_widths_at(measured, i, k), own, zone).points
     elif kind == "peer":
         import trimesh

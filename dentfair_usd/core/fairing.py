@@ -390,6 +390,10 @@ class PathState(NamedTuple):
     ring: np.ndarray | None = None
     """(M,) the advancing front's ring of every vertex (:func:`.front_rings`), kept for the
     zone and the fix; None where no zone is grown (no seeds, or ``zone_width`` 0)"""
+    tensors: np.ndarray | None = None
+    """(M, 3, 3) the fill's diffusion tensors (steps 3-5), which the fix takes instead of
+    computing them: a denoised fix's own (:func:`frame_analysis`, with a temporal window),
+    or their average over the window (:func:`~dentfair_usd.core.temporal.tensor_average`)"""
 
 
 class _Seeded(NamedTuple):
@@ -433,6 +437,21 @@ class FrameAnalysis(NamedTuple):
         None where the frame takes no such fix or it finds no seeds."""
         found = self.noisy
         return None if found is None or found.seeds.size == 0 else float(found.confidence)
+
+    @property
+    def tensors(self) -> np.ndarray | None:
+        """The denoised fix's diffusion tensors (:attr:`PathState.tensors`), None where the
+        frame takes no such fix, finds no seeds or has none computed."""
+        found = self.noisy
+        return None if found is None or found.seeds.size == 0 else found.tensors
+
+    def with_tensors(self, tensors: np.ndarray | None) -> FrameAnalysis:
+        """This analysis with the denoised fix's diffusion tensors replaced (the temporal
+        window's average, :func:`~dentfair_usd.core.temporal.tensor_average`); unchanged where
+        it has none or ``tensors`` is None."""
+        if tensors is None or self.tensors is None:
+            return self
+        return self._replace(noisy=self.noisy._replace(tensors=tensors))
 
     def with_confidence(self, confidence: float | None) -> FrameAnalysis:
         """This analysis with the denoised fix's seed confidence replaced (the temporal
@@ -548,6 +567,13 @@ def frame_analysis(
         clean, widths[0] = _path_state(_seed_frame(*args, False, normals), options, False)
     if w == 1.0 or (light and w > 0.0):
         noisy, widths[1] = _path_state(_seed_frame(*args, True, normals), options, True)
+        if (noisy.seeds.size and noisy.ring is not None and options.iterations == 0
+                and options.temporal_window > 0):
+            # Steps 3-5 of the denoised fix, whose tensors the temporal window averages.
+            _, _, directions, coherence, _ = _frame_directions(
+                noisy.p, region.topology, noisy.normals, noisy, options, True)
+            noisy = noisy._replace(tensors=diffusion_tensors(directions, coherence,
+                                                             noisy.normals, options.anisotropy))
     return FrameAnalysis(normals, (w, light), clean, noisy, (widths[0], widths[1]))
 
 
@@ -587,35 +613,18 @@ def frame_zone(
     return Zone(region.key, membership, sigma)
 
 
-def _fix_frame(
-    points: np.ndarray, envelope: np.ndarray, options: DentFairOptions, regions: RegionCache,
-    left_handed: bool, denoised: bool, normals: np.ndarray, half_width: float | None = None,
-    state: PathState | None = None, zone: Zone | None = None, light: bool = False,
-) -> tuple[np.ndarray, int, np.ndarray | None, np.ndarray | None]:
-    """:func:`dentfair_frame` on the input (``denoised`` False) or on a denoised copy;
-    ``normals`` are the region's unit vertex normals of ``points``; ``half_width`` is
-    :func:`.dent_zone`'s; ``state`` holds steps 1-2 where :func:`frame_analysis` computed them;
-    ``zone`` is taken instead of :func:`.dent_zone`'s (:func:`frame_zone`); ``light``: the
-    input carries light noise (:func:`.noise_state`), which the judge of a fix of the input
-    allows for (a denoised fix takes the anisotropic fill unjudged)."""
-    input_normals = normals
-    seeded = _seed_frame(points, envelope, options, regions, left_handed, denoised, normals,
-                         state)
-    out = np.array(points, dtype=np.float64)
-    region, p_in, e, p, normals, slide, found = seeded
-    h, seeds, kind, confidence = found.h, found.seeds, found.kind, found.confidence
-    sub = region.topology
-    nr, m = region.n_region, region.vertices.size
-    if seeds.size == 0:
-        if denoised:
-            w = envelope_weight(e, options.envelope_sweeps)[:, None]
-            moved = p_in + w * (normal_part(p - p_in, p, sub, normals) + slide)
-            out[region.vertices[:nr]] = moved[:nr]
-        return out, 0, None, None
-
+def _frame_directions(
+    p: np.ndarray, sub: MeshTopology, normals: np.ndarray, found: PathState,
+    options: DentFairOptions, denoised: bool,
+) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray, np.ndarray, np.ndarray]:
+    """Steps 3-5 of a fix with seeds on the region's working points ``p``: the principal
+    curvatures (with curvature guidance, over the whole region; else None), the relaxed
+    direction across the valley, its coherence, and the advancing front's rings."""
+    seeds, kind, m = found.seeds, found.kind, len(p)
     # Step 3: precise curvature at the seeds; the direction across the valley. With curvature
     # guidance the whole domain needs it anyway: fit once and read the seeds off it (each
     # vertex's fit is independent of which others are asked for).
+    k1 = k2 = None
     if options.curvature_guidance > 0:
         k1, k2, g1, g2 = principal_curvatures(p, sub, normals, rings=guidance_rings(denoised))
         d1, d2 = g1[seeds], g2[seeds]
@@ -637,8 +646,46 @@ def _fix_frame(
                  * directions_to_field(g1, frames.b1, frames.b2))
     field = relax_directions(frames, field, locked, options.direction_iterations,
                              options.seed_anchor, guide)
-    directions = field_to_directions(field, frames.b1, frames.b2)
-    coherence = np.abs(field)
+    return k1, k2, field_to_directions(field, frames.b1, frames.b2), np.abs(field), ring
+
+
+def _fix_frame(
+    points: np.ndarray, envelope: np.ndarray, options: DentFairOptions, regions: RegionCache,
+    left_handed: bool, denoised: bool, normals: np.ndarray, half_width: float | None = None,
+    state: PathState | None = None, zone: Zone | None = None, light: bool = False,
+) -> tuple[np.ndarray, int, np.ndarray | None, np.ndarray | None]:
+    """:func:`dentfair_frame` on the input (``denoised`` False) or on a denoised copy;
+    ``normals`` are the region's unit vertex normals of ``points``; ``half_width`` is
+    :func:`.dent_zone`'s; ``state`` holds steps 1-2 where :func:`frame_analysis` computed them;
+    ``zone`` is taken instead of :func:`.dent_zone`'s (:func:`frame_zone`); ``light``: the
+    input carries light noise (:func:`.noise_state`), which the judge of a fix of the input
+    allows for (a denoised fix takes the anisotropic fill unjudged)."""
+    input_normals = normals
+    seeded = _seed_frame(points, envelope, options, regions, left_handed, denoised, normals,
+                         state)
+    out = np.array(points, dtype=np.float64)
+    region, p_in, e, p, normals, slide, found = seeded
+    h, seeds, confidence = found.h, found.seeds, found.confidence
+    sub = region.topology
+    nr, m = region.n_region, region.vertices.size
+    if seeds.size == 0:
+        if denoised:
+            w = envelope_weight(e, options.envelope_sweeps)[:, None]
+            moved = p_in + w * (normal_part(p - p_in, p, sub, normals) + slide)
+            out[region.vertices[:nr]] = moved[:nr]
+        return out, 0, None, None
+
+    # With the window's tensors (a denoised frame's, frame_analysis and the temporal window)
+    # and a fill that reads no surface curvature, steps 3-5 have nothing left to give.
+    fill = "biharmonic" if denoised and options.fill == "auto" else options.fill
+    tensors = None if state is None else state.tensors
+    if (tensors is None or options.iterations > 0 or fill in ("auto", "curvature")
+            or found.ring is None):
+        k1, k2, directions, coherence, ring = _frame_directions(p, sub, normals, found,
+                                                                options, denoised)
+    else:
+        k1 = k2 = directions = coherence = None
+        ring = found.ring
 
     # The unknowns: the dent's zone inside the region.
     membership = np.zeros(m)
@@ -662,7 +709,8 @@ def _fix_frame(
                                  options.iterations)
         fixed = p_in + normal_part(fixed - p_in, fixed, sub)
     else:
-        tensors = diffusion_tensors(directions, coherence, normals, options.anisotropy)
+        if tensors is None:
+            tensors = diffusion_tensors(directions, coherence, normals, options.anisotropy)
         # On a denoised surface the residual noise dominates the judge of fill="auto": the
         # isotropic fill smooths it inside the zone and looks the more even while it sags
         # (noisy necks 0.36-0.45 against 0.17-0.32 with the anisotropic fill). Measured with
@@ -670,8 +718,7 @@ def _fix_frame(
         # average (23 lower by > 0.01, 11 higher, by up to 0.05), noisy sheets 0.594 -> 0.559
         # (12 lower, none higher); the noisy spheres, ridges and irregular sheet rise by
         # 0.005-0.034.
-        fill = "biharmonic" if denoised and options.fill == "auto" else options.fill
-        surface = 0.5 * (k1 + k2) if options.curvature_guidance > 0 else None
+        surface = 0.5 * (k1 + k2) if options.curvature_guidance > 0 and k1 is not None else None
         solved, n_solved = converged_fill(p, p_in, free, region, tensors, normals, fill, hold,
                                           sigma * h, surface, light_noise=light)
         weight = envelope_weight(e, options.envelope_sweeps)

@@ -287,8 +287,9 @@ class DentFairer:
 def read_over_window(analyses: list[FrameAnalysis | None], half_width: int
                      ) -> tuple[list[FrameAnalysis | None], list[tuple[float | None, ...]]]:
     """What the first pass of a temporal window reads over it, for a run of consecutive
-    samples: each sample's analysis with its soft seeds' confidence read over the window
-    (:func:`~.temporal.confidence_at`), and the dent's half-widths' trend at each sample
+    samples: each sample's analysis with its soft seeds' confidence and its denoised fix's
+    diffusion tensors read over the window (:func:`~.temporal.confidence_at`,
+    :func:`~.temporal.tensor_average`), and the dent's half-widths' trend at each sample
     (:func:`~.temporal.half_width_trends`), which its zone grows by.
 
     Parameters
@@ -303,10 +304,14 @@ def read_over_window(analyses: list[FrameAnalysis | None], half_width: int
     analyses : (F,) FrameAnalysis or None
     half_widths : (F,) tuples of float or None
     """
-    from .temporal import confidence_at, half_width_trends
+    from .temporal import confidence_at, half_width_trends, tensor_average
 
     confidences = [None if a is None else a.confidence for a in analyses]
-    read = [a if a is None else a.with_confidence(confidence_at(confidences, t, half_width))
+    tensors = [None if a is None else a.tensors for a in analyses]
+    read = [a if a is None else
+            a.with_confidence(confidence_at(confidences, t, half_width)).with_tensors(
+                None if a.tensors is None else
+                tensor_average(tensors, t, half_width, a.noisy.normals))
             for t, a in enumerate(analyses)]
     widths = half_width_trends([(None, None) if a is None else a.half_widths for a in read],
                                half_width)

@@ -42,7 +42,7 @@ import numpy as np
 
 __all__ = ["rotate_between", "window_weights", "end_weights", "trend_weights", "pop_ratio",
            "steady_share", "steadied_weights", "half_width_trend", "half_widths_at",
-           "half_width_trends", "confidence_at", "zone_window", "zone_average",
+           "half_width_trends", "confidence_at", "tensor_average", "zone_window", "zone_average",
            "TemporalWindow", "filter_sequence", "filter_results"]
 
 # At a shot's ends the window is shifted inward to its full 2 K + 1 samples and its weights
@@ -588,6 +588,53 @@ def confidence_at(measured: Sequence[float | None], t: int, half_width: int) -> 
         return float(values[0])
     w = window_weights(offsets, half_width)
     return float(w @ values / w.sum())
+
+
+def tensor_average(tensors: Sequence[np.ndarray | None], t: int, half_width: int,
+                   normals: np.ndarray) -> np.ndarray | None:
+    """A denoised frame's diffusion tensors read over its window: the triangle-weighted
+    average (:func:`window_weights`) of the tensors of the samples within ``half_width`` of
+    sample ``t`` that have them (on the same region), projected on the frame's tangent planes
+    and scaled back to trace 1.
+
+    The directions across the dent are decided anew on every frame from its seeds on the
+    denoised copy, and a short seed set on a long valley carries them far (the hold-out
+    sphere's frames of 13 seeds filled worse than their input). Averaged over the window, each
+    frame's fill is guided by its neighbours' directions too.
+
+    Parameters
+    ----------
+    tensors : (F,) (M, 3, 3) float or None
+        Per sample of a run of consecutive samples,
+        :attr:`~dentfair_usd.core.fairing.FrameAnalysis.tensors`; only those within
+        ``half_width`` of ``t`` are read.
+    t : int
+    half_width : int >= 0
+    normals : (M, 3) float
+        Sample ``t``'s unit normals (of its denoised copy), whose tangent planes the average
+        is projected on.
+
+    Returns
+    -------
+    (M, 3, 3) float64, or None where sample ``t`` has none.
+    """
+    own = tensors[t]
+    if own is None:
+        return None
+    lo, hi = max(0, t - half_width), min(len(tensors), t + half_width + 1)
+    have = [j for j in range(lo, hi) if tensors[j] is not None
+            and np.shape(tensors[j]) == np.shape(own)]
+    if have == [t]:
+        return own
+    w = window_weights(np.array(have) - t, half_width)
+    total = np.zeros(np.shape(own))
+    for wj, j in zip(w, have, strict=True):
+        total += wj * np.asarray(tensors[j], dtype=np.float64)
+    n = np.asarray(normals, dtype=np.float64)
+    proj = np.eye(3)[None] - n[:, :, None] * n[:, None, :]
+    total = proj @ total @ proj
+    trace = np.trace(total, axis1=1, axis2=2)[:, None, None]
+    return np.divide(total, trace, out=np.array(own, dtype=np.float64), where=trace > 1e-12)
 
 
 def zone_window(half_width: int) -> int:

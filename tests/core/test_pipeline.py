@@ -327,8 +327,11 @@ def test_read_over_window_reads_the_confidences_and_the_half_widths_over_the_win
 
 
 def test_fix_sequence_is_the_per_frame_fix_through_the_temporal_window():
-    """Each frame fixed with the dent's half-width read over the window, then filtered."""
+    """Each frame fixed with the dent's half-width, its soft seeds' confidence and its
+    denoised fix's diffusion tensors read over the window (read_over_window), then
+    filtered."""
     from dentfair_usd.core import cases
+    from dentfair_usd.core.pipeline import read_over_window
     from dentfair_usd.core.temporal import filter_results, half_width_trends
 
     case = cases.baked_noise(cases.make_case("neck_tri_noisy"))
@@ -336,10 +339,22 @@ def test_fix_sequence_is_the_per_frame_fix_through_the_temporal_window():
     fairer = DentFairer(case.face_vertex_counts, case.face_vertex_indices, case.n_vertices,
                         DentFairOptions(mode=case.mode, temporal_window=2))
     got = fairer.fix_sequence(frames, case.envelope)
-    widths = half_width_trends([fairer.half_widths(d, case.envelope) for d in frames], 2)
+    analyses, widths = read_over_window([fairer.analyse(d, case.envelope) for d in frames], 2)
+    assert widths == half_width_trends([fairer.half_widths(d, case.envelope) for d in frames],
+                                       2)
     assert all(w[1] is not None for w in widths)  # the denoised fixes read one
-    per_frame = [fairer.fix(d, case.envelope, w) for d, w in zip(frames, widths, strict=True)]
+    assert all(a.tensors is not None for a in analyses)
+    per_frame = [fairer.fix(d, case.envelope, w, a)
+                 for d, w, a in zip(frames, widths, analyses, strict=True)]
     assert np.array_equal(got, filter_results(per_frame, 2))
+    # Read over the window, the tensors change the fix; a frame's own reproduce its fix.
+    alone = [fairer.fix(d, case.envelope, w) for d, w in zip(frames, widths, strict=True)]
+    assert not np.array_equal(got, filter_results(alone, 2))
+    own_tensors = [fairer.fix(d, case.envelope, w, fairer.analyse(d, case.envelope)
+                              .with_confidence(a.confidence))
+                   for d, w, a in zip(frames, widths, analyses, strict=True)]
+    assert all(np.array_equal(x.points, y.points) for x, y in zip(own_tensors, alone,
+                                                                  strict=True))
     own = [fairer.fix(d, case.envelope) for d in frames]
     assert not np.array_equal(got, filter_results(own, 2))
     assert not np.array_equal(got, np.stack([r.points for r in per_frame]))

@@ -15,6 +15,7 @@ from dentfair_usd.core.temporal import (
     rotate_between,
     steadied_weights,
     steady_share,
+    tensor_average,
     trend_weights,
     window_weights,
 )
@@ -417,6 +418,30 @@ def test_confidence_at_is_the_triangle_mean_of_the_seeded_samples_of_its_window(
     assert confidence_at([None, 0.4, None], 1, 1) == 0.4
     # Only the window is read (what the job's first pass holds about a sample).
     assert confidence_at(measured[5:9], 2, 2) == confidence_at(measured, 7, 2)
+
+
+def test_tensor_average_is_the_triangle_mean_on_the_frame_s_tangent_planes():
+    from dentfair_usd.core.fem import diffusion_tensors
+
+    z = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]])
+    x, y = np.array([[1.0, 0.0, 0.0]] * 2), np.array([[0.0, 1.0, 0.0]] * 2)
+    across_x = diffusion_tensors(x, np.ones(2), z, 0.0)  # x x^T on the plane z = 0
+    across_y = diffusion_tensors(y, np.ones(2), z, 0.0)
+    tensors = [across_x, across_x, across_y, None, across_y]
+    # Sample 1 over +-1: samples 0, 1, 2 with weights 1, 2, 1 (trace 1 already).
+    got = tensor_average(tensors, 1, 1, z)
+    np.testing.assert_allclose(got, 0.75 * across_x + 0.25 * across_y, atol=1e-15)
+    # A sample without tensors has none and counts for nothing; alone, a sample's own.
+    assert tensor_average(tensors, 3, 1, z) is None
+    assert tensor_average(tensors, 4, 1, z) is across_y
+    assert tensor_average(tensors, 2, 0, z) is across_y
+    # Projected on the frame's tangent planes and scaled back to trace 1.
+    tilted = np.array([[0.0, 0.6, 0.8], [0.0, 0.6, 0.8]])
+    avg = tensor_average(tensors, 1, 1, tilted)
+    np.testing.assert_allclose(np.einsum("mij,mj->mi", avg, tilted), 0.0, atol=1e-15)
+    np.testing.assert_allclose(np.trace(avg, axis1=1, axis2=2), 1.0)
+    # Only the window is read.
+    np.testing.assert_array_equal(tensor_average(tensors[:3], 1, 1, z), got)
 
 
 def test_zone_average_weights_the_window_by_a_triangle_over_one_region():

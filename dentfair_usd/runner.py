@@ -669,6 +669,7 @@ def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None
     confidences: dict[str, dict[float | None, float | None]] = {p.path: {} for p in reading}
     # A denoised fix's diffusion tensors, per sample not yet behind every later fix's window.
     tensors: dict[str, dict[float | None, np.ndarray | None]] = {p.path: {} for p in reading}
+    keys: dict[str, dict[float | None, int | None]] = {p.path: {} for p in reading}  # regions
     fixed = {(p.path, t) for p in reading for t in (*p.times, *p.context)}
     zoned = set()  # the samples whose zone a fix averages: the fixed ones and their neighbours
     for plan in reading:
@@ -706,6 +707,7 @@ def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None
                 widths[path][at] = (None, None) if analysis is None else analysis.half_widths
                 confidences[path][at] = None if analysis is None else analysis.confidence
                 tensors[path][at] = None if analysis is None else analysis.tensors
+                keys[path][at] = None if analysis is None else analysis.region_key
                 if (path, at) in zoned:  # every fixed sample is in its own window
                     kept[path, at] = analysis
         first = {}
@@ -728,12 +730,13 @@ def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None
             if own is not None:  # its seed confidence and its tensors read over the window
                 own = own.with_confidence(confidence(plan, i))
                 if own.tensors is not None:
-                    own = own.with_tensors(tensor_average(*around(plan, i, tensors),
-                                                          own.noisy.normals))
-            held = tensors[plan.path]
+                    near, at_i, k = around(plan, i, tensors)
+                    own = own.with_tensors(tensor_average(near, at_i, k, own.noisy.normals,
+                                                          around(plan, i, keys)[0]))
             k = plan.options.temporal_window
-            for s in [s for s in held if where[plan.path][s] < i - k]:  # behind every later fix
-                del held[s]
+            for held in (tensors[plan.path], keys[plan.path]):
+                for s in [s for s in held if where[plan.path][s] < i - k]:  # behind every later fix
+                    del held[s]
             first[plan.path] = (read[t][0], own, zone)
         yield task(t, first)
 

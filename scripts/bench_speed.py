@@ -254,7 +254,8 @@ def _compute(kind: str, reader, plan, counts: np.ndarray, indices: np.ndarray): 
         where = {t: i for i, t in enumerate(samples)}
         measured: list = []  # every analysed sample's half-widths
         confidences: list = []  # and its soft seeds' confidence
-        tensors: dict = {}  # and its denoised fix's tensors, while a later fix's window holds it
+        tensors: dict = {}  # and its denoised fix's tensors and region, while a later fix's
+        keys: dict = {}  # window holds them
         analyses: dict = {}  # the analyses of samples not fixed yet
         zones: dict = {}  # the zones of samples within kz of the next fixes
 
@@ -269,6 +270,7 @@ def _compute(kind: str, reader, plan, counts: np.ndarray, indices: np.ndarray): 
                 measured.append((None, None) if a is None else a.half_widths)
                 confidences.append(None if a is None else a.confidence)
                 tensors[len(measured) - 1] = None if a is None else a.tensors
+                keys[len(measured) - 1] = None if a is None else a.region_key
             lo, hi = max(0, i - kz), min(len(samples), i + kz + 1)
             for j in [j for j in zones if j < lo]:
                 del zones[j]
@@ -282,9 +284,11 @@ def _compute(kind: str, reader, plan, counts: np.ndarray, indices: np.ndarray): 
                 own = own.with_confidence(confidence_at(confidences, i, k))
                 if own.tensors is not None:
                     near = [tensors.get(j) for j in range(len(measured))]
-                    own = own.with_tensors(tensor_average(near, i, k, own.noisy.normals))
+                    regions = [keys.get(j) for j in range(len(measured))]
+                    own = own.with_tensors(tensor_average(near, i, k, own.noisy.normals,
+                                                          regions))
             for j in [j for j in tensors if j < i - k]:
-                del tensors[j]
+                del tensors[j], keys[j]
             return fairer.fix(pts, env, half_widths_at(measured, i, k), own, zone).points
     elif kind == "peer":
         import trimesh

@@ -430,6 +430,8 @@ class FrameAnalysis(NamedTuple):
     half_widths: tuple[float | None, float | None]
     """the dent's half-width in rings each reads (:func:`.zone_half_width`), None where that
     fix is not taken, finds no seeds or grows no zone"""
+    region_key: int | None = None
+    """:attr:`.Region.key` of the region analysed: only the tensors of one region are averaged"""
 
     @property
     def confidence(self) -> float | None:
@@ -574,7 +576,7 @@ def frame_analysis(
                 noisy.p, region.topology, noisy.normals, noisy, options, True)
             noisy = noisy._replace(tensors=diffusion_tensors(directions, coherence,
                                                              noisy.normals, options.anisotropy))
-    return FrameAnalysis(normals, (w, light), clean, noisy, (widths[0], widths[1]))
+    return FrameAnalysis(normals, (w, light), clean, noisy, (widths[0], widths[1]), region.key)
 
 
 def frame_zone(

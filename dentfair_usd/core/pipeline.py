@@ -308,10 +308,11 @@ def read_over_window(analyses: list[FrameAnalysis | None], half_width: int
 
     confidences = [None if a is None else a.confidence for a in analyses]
     tensors = [None if a is None else a.tensors for a in analyses]
+    keys = [None if a is None else a.region_key for a in analyses]
     read = [a if a is None else
             a.with_confidence(confidence_at(confidences, t, half_width)).with_tensors(
                 None if a.tensors is None else
-                tensor_average(tensors, t, half_width, a.noisy.normals))
+                tensor_average(tensors, t, half_width, a.noisy.normals, keys))
             for t, a in enumerate(analyses)]
     widths = half_width_trends([(None, None) if a is None else a.half_widths for a in read],
                                half_width)

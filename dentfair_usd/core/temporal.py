@@ -591,10 +591,11 @@ def confidence_at(measured: Sequence[float | None], t: int, half_width: int) -> 
 
 
 def tensor_average(tensors: Sequence[np.ndarray | None], t: int, half_width: int,
-                   normals: np.ndarray) -> np.ndarray | None:
+                   normals: np.ndarray, keys: Sequence[object] | None = None
+                   ) -> np.ndarray | None:
     """A denoised frame's diffusion tensors read over its window: the triangle-weighted
     average (:func:`window_weights`) of the tensors of the samples within ``half_width`` of
-    sample ``t`` that have them (on the same region), projected on the frame's tangent planes
+    sample ``t`` that have them (on its region), projected on the frame's tangent planes
     and scaled back to trace 1.
 
     The directions across the dent are decided anew on every frame from its seeds on the
@@ -613,6 +614,9 @@ def tensor_average(tensors: Sequence[np.ndarray | None], t: int, half_width: int
     normals : (M, 3) float
         Sample ``t``'s unit normals (of its denoised copy), whose tangent planes the average
         is projected on.
+    keys : (F,) optional
+        Each sample's region (:attr:`~dentfair_usd.core.fairing.FrameAnalysis.region_key`):
+        only the samples on sample ``t``'s are averaged.
 
     Returns
     -------
@@ -623,7 +627,8 @@ def tensor_average(tensors: Sequence[np.ndarray | None], t: int, half_width: int
         return None
     lo, hi = max(0, t - half_width), min(len(tensors), t + half_width + 1)
     have = [j for j in range(lo, hi) if tensors[j] is not None
-            and np.shape(tensors[j]) == np.shape(own)]
+            and np.shape(tensors[j]) == np.shape(own)
+            and (keys is None or keys[j] == keys[t])]
     if have == [t]:
         return own
     w = window_weights(np.array(have) - t, half_width)

@@ -440,8 +440,10 @@ def test_tensor_average_is_the_triangle_mean_on_the_frame_s_tangent_planes():
     avg = tensor_average(tensors, 1, 1, tilted)
     np.testing.assert_allclose(np.einsum("mij,mj->mi", avg, tilted), 0.0, atol=1e-15)
     np.testing.assert_allclose(np.trace(avg, axis1=1, axis2=2), 1.0)
-    # Only the window is read.
+    # Only the window is read, and of it only the samples on the frame's region.
     np.testing.assert_array_equal(tensor_average(tensors[:3], 1, 1, z), got)
+    np.testing.assert_allclose(tensor_average(tensors, 1, 1, z, keys=[7, 7, 8, None, 8]),
+                               across_x, atol=1e-15)
 
 
 def test_zone_average_weights_the_window_by_a_triangle_over_one_region():

@@ -24,9 +24,9 @@ window's ``2 K + 1`` samples, so a farm chunk also computes the ``K`` samples pa
 (up to ``2 K`` toward the middle near a shot's end) and writes the same points as one run
 over the whole shot. Before any of that, each frame's fix grows the dent's zone by the
 half-width read over the same window (:func:`half_width_trend` of every sample's reading, a
-first pass), so a chunk reads the half-widths of ``K`` samples more past those, and scales
-the fill of a denoised frame's soft seeds by their confidence read over it too
-(:func:`confidence_at`).
+first pass), so a chunk reads the half-widths of ``K`` samples more past those; a denoised
+frame's soft seeds' confidence, which scales its fill, and its diffusion tensors, which
+steer it, are read over the window too (:func:`confidence_at`, :func:`tensor_average`).
 
 Everything here is plain arrays: ``(N, 3)`` float points and normals of one mesh, one frame at
 a time.

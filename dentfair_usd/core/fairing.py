@@ -679,7 +679,11 @@ def _fix_frame(
 
     # With the window's tensors (a denoised frame's, frame_analysis and the temporal window)
     # and a fill that reads no surface curvature, steps 3-5 have nothing left to give.
-    fill = "biharmonic" if denoised and options.fill == "auto" else options.fill
+    # A denoised region's "auto" takes the anisotropic order-2 fill unjudged (see below),
+    # carrying the surroundings' curvature across the dent (fills.carried_biharmonic): the
+    # plain one sags on a sphere, the noisy spheres 0.218 -> 0.194 and 0.212 -> 0.187, the
+    # hold-out noisy spheres 0.30-0.40 -> 0.24-0.27; every other noisy case within 0.003.
+    fill = "carried" if denoised and options.fill == "auto" else options.fill
     tensors = None if state is None else state.tensors
     if (tensors is None or options.iterations > 0 or fill in ("auto", "curvature")
             or found.ring is None):

@@ -1,7 +1,9 @@
 """The converged fills of a dent's zone, step 6's fixed point: the anisotropic fairing of
 order 1 (the chord), 2 (the biharmonic fill, the default) or 3 (:func:`solve_fairing`), the
-rest-curvature fill (:func:`curvature_fill`), and ``fill="auto"``'s judge between them
-(:func:`converged_fill`: :func:`evenly_curved`, :func:`fill_scores`, :func:`soft_choice`).
+order-2 fill carrying the surroundings' curvature (:func:`carried_biharmonic`, a denoised
+region's), the rest-curvature fill (:func:`curvature_fill`), and ``fill="auto"``'s judge
+between them (:func:`converged_fill`: :func:`evenly_curved`, :func:`fill_scores`,
+:func:`soft_choice`).
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from .topology import MeshTopology
 
 __all__ = [
     "solve_fairing",
+    "carried_biharmonic",
     "curvature_fill",
     "curvature_roughness",
     "smoothed_mean_curvature",
@@ -85,6 +88,63 @@ def solve_fairing(
     out = np.array(points, dtype=np.float64)
     out[free] = x
     return out
+
+
+def carried_biharmonic(
+    stiffness: sp.csr_matrix, mass: np.ndarray, points: np.ndarray, free: np.ndarray,
+    topo: MeshTopology, hold: np.ndarray | None = None, key: np.ndarray | None = None,
+    normal_iterations: int = 1,
+) -> np.ndarray:
+    """The order-2 fill with the surroundings' curvature carried across the dent.
+
+    :func:`solve_fairing`'s order 2 makes the operator's Laplacian ``L x = -M^-1 K x`` as small
+    as it can over the free set, so on a surface curved across the dent (a sphere) it
+    interpolates below the arc, the more the wider the zone. Here ``L x`` is made as close as
+    it can to ``-eta n(x)``: ``eta`` is the operator's own normal curvature ``(L x) . n`` read
+    on the fixed vertices and carried across the free set harmonically (through the same
+    operator), ``n(x)`` the fill's normals (``normal_iterations`` re-solves from the input's).
+    The fill minimises ``|K x + M eta n|^2`` in ``M^-1``, so it solves
+    ``(K M^-1 K x)_U = -(K eta n)_U``: the same matrix as order 2, one more factorization
+    (order 1, for the carrying) and a few solves. A plane, a cylinder or a sphere under a
+    uniform operator satisfy it; with ``eta = 0`` (a flat surround) it is order 2.
+
+    Parameters
+    ----------
+    stiffness : (M, M) sparse, from :func:`.anisotropic_stiffness`
+    mass : (M,) float
+    points : (M, 3) float
+    free : (M,) bool
+        The unknowns; their faces and their neighbours' must be complete in the matrix.
+    topo : MeshTopology
+        For the normals.
+    hold : (M,) float >= 0, optional
+        As for :func:`solve_fairing` (order 2).
+    key : (M,) float, optional
+        As for :func:`solve_fairing`.
+    normal_iterations : int >= 0
+        Re-solves with the normals of the previous fill.
+
+    Returns
+    -------
+    (M, 3) float64: ``points`` with the free rows replaced.
+    """
+    fixed = ~free
+    inv = np.divide(1.0, mass, out=np.zeros_like(mass), where=mass > 0)
+    eta = np.einsum("ij,ij->i", -(stiffness @ points) * inv[:, None], vertex_normals(points, topo))
+    eta[mass <= 0] = 0.0  # rows outside the assembled faces
+    k_u = stiffness[free]
+    sub_key = None if key is None else key[free]
+    eta[free] = factor_spd(k_u[:, free], sub_key).solve(-(k_u[:, fixed] @ eta[fixed]))
+    system = (k_u @ sp.diags(inv) @ stiffness).tocsr()
+    w = np.zeros(int(free.sum())) if hold is None else hold[free]
+    lu = factor_spd(system[:, free] + sp.diags(w), sub_key)
+    b = w[:, None] * points[free] - system[:, fixed] @ points[fixed]
+    x = np.array(points, dtype=np.float64)
+    n = vertex_normals(x, topo)
+    for _ in range(int(normal_iterations) + 1):
+        x[free] = lu.solve(b - k_u @ (eta[:, None] * n))
+        n = vertex_normals(x, topo)
+    return x
 
 
 def curvature_fill(
@@ -364,7 +424,8 @@ def converged_fill(
     tensors : (M, 3, 3) float
         Anisotropic diffusion tensors (:func:`.diffusion_tensors`).
     normals : (M, 3) float
-    fill : {"auto", "biharmonic", "curvature", "chord"}
+    fill : {"auto", "biharmonic", "carried", "curvature", "chord"}
+        ``"carried"`` is :func:`carried_biharmonic` (a denoised region's ``"auto"``).
     hold : (M,) float >= 0, optional
         Relative hold of free vertices (:func:`.zone_hold`): the penalty pulling vertex ``i``
         to its input is ``hold_i`` times the stiffness of a smooth bump ``length`` wide,
@@ -400,6 +461,8 @@ def converged_fill(
     if fill == "curvature":
         return Fill(curvature_fill(stiff, mass, points, free, sub, tensors, tris, tri_w,
                                    pattern=pat, hold=hold1, key=key))
+    if fill == "carried":
+        return Fill(carried_biharmonic(stiff, mass, points, free, sub, hold2, key))
     if fill != "auto":
         return Fill(solve_fairing(stiff, mass, points, free, 1, hold1, key) if fill == "chord"
                     else solve_fairing(stiff, mass, points, free, 2, hold2, key))

@@ -14,7 +14,7 @@ __all__ = ["MODES", "METHODS", "FILLS", "DENOISE", "DentFairOptions", "usd_attri
 
 MODES = ("dent", "wrinkle", "both")
 METHODS = ("dentfair", "laplacian", "taubin")
-FILLS = ("auto", "biharmonic", "curvature", "chord")
+FILLS = ("auto", "biharmonic", "carried", "curvature", "chord")
 DENOISE = ("auto", "off")
 
 
@@ -51,9 +51,11 @@ class DentFairOptions:
         Radius of the fairing zone in the dent's half-widths (read from the curvature
         profile): the dent's curvature anomaly grown to this radius; 0 fairs every painted
         vertex the front reaches.
-    fill : {"auto", "biharmonic", "curvature", "chord"}
+    fill : {"auto", "biharmonic", "carried", "curvature", "chord"}
         How the converged fairing fills the dent. ``"biharmonic"``: eq. 3's anisotropic
-        operator applied twice (matches the slope on both sides). ``"curvature"``: carries the
+        operator applied twice (matches the slope on both sides). ``"carried"``: the same,
+        carrying the operator's curvature of the surroundings across the dent (keeps the arc
+        of a surface curved across it, where ``"biharmonic"`` sags). ``"curvature"``: carries the
         surrounding curvature across the dent (exact on spheres; isotropic operator
         recommended, it can diverge with a strongly anisotropic one). ``"chord"``: eq. 3 run to
         convergence, a straight chord across the dent (the paper's fixed point). ``"auto"``
@@ -65,8 +67,7 @@ class DentFairOptions:
         isotropic triharmonic fill; it keeps the one whose mean curvature varies least over the
         fill (the triharmonic one only if clearly, by 2 %, or if its curvature turns at most
         half as sharply at the fill's edge as the kept fill's). On a denoised region (see
-        ``denoise``) it takes the anisotropic biharmonic fill, since residual noise misleads
-        that judge.
+        ``denoise``) it takes ``"carried"``, since residual noise misleads that judge.
     envelope_sweeps : int >= 1
         In the converged fast path, the envelope acts as eq. 3's step over this many sweeps:
         a vertex gets ``1 - (1 - e)^n`` of the correction (1: exactly ``e``).

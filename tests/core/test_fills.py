@@ -10,7 +10,7 @@ from dentfair_usd.core.fem import (
     diffusion_tensors,
     fem_triangles,
 )
-from dentfair_usd.core.fills import evenly_curved, solve_fairing
+from dentfair_usd.core.fills import carried_biharmonic, evenly_curved, solve_fairing
 from dentfair_usd.core.linalg import factor_spd
 from dentfair_usd.core.normals import vertex_normals
 from dentfair_usd.core.pipeline import remove_dents
@@ -161,6 +161,67 @@ def test_curvature_fill_hold_moves_between_free_and_fixed():
                                    hold=np.where(free, h, 0.0)) - d).max()
              for h in (1.0, 1e3, 1e12)]
     free_move = np.abs(x_free - d).max()
+    assert free_move > moves[0] > moves[1] > moves[2]
+    assert moves[2] < 1e-6 * free_move
+
+
+def _across_latitude(p, n):
+    """Diffusion tensors across the sphere patch's east-west groove (along the meridians)."""
+    east = np.cross(np.tile([0.0, 0.0, 1.0], (len(p), 1)), p)
+    north = np.cross(p, east / np.linalg.norm(east, axis=1, keepdims=True))
+    return diffusion_tensors(north / np.linalg.norm(north, axis=1, keepdims=True),
+                             np.ones(len(p)), n, 0.01)
+
+
+def _off_sphere(x, free):
+    return np.abs(np.linalg.norm(x[free], axis=1) - 1.0).max()
+
+
+@pytest.mark.parametrize("anisotropic", [False, True])
+def test_carried_biharmonic_keeps_a_sphere_where_order_two_sags(anisotropic):
+    """Order 2 interpolates below a sphere's arc; carrying the surroundings' curvature keeps
+    it (exactly with the isotropic operator on quads; with the anisotropic one, whose own
+    curvature varies from vertex to vertex, with about 30 % less sag), and fills a dent
+    closer to the sphere."""
+    p, d, topo, free, tris, w, iso = _sphere_patch()
+    tensors = _across_latitude(p, vertex_normals(p, topo)) if anisotropic else iso
+    err = {}
+    for name, src in (("clean", p), ("dented", d)):
+        k, mass = anisotropic_stiffness(src, tris, w, tensors)
+        err[name] = (_off_sphere(solve_fairing(k, mass, src, free, 2), free),
+                     _off_sphere(carried_biharmonic(k, mass, src, free, topo), free))
+    for plain, carried in err.values():
+        assert carried < 0.8 * plain
+    if not anisotropic:
+        assert err["clean"][1] < 1e-4 < 1e-3 < err["clean"][0]
+        assert err["dented"][1] < 0.3 * err["dented"][0]
+    assert err["dented"][1] < 0.15 * _off_sphere(d, free)
+
+
+def test_carried_biharmonic_is_order_two_where_the_surroundings_are_flat():
+    """A dent of compact support inside the free set of a flat sheet: nothing to carry."""
+    p, topo = flat_sheet()
+    r2 = (p[:, 0] ** 2 + p[:, 1] ** 2) / 0.4**2
+    d = p.copy()
+    d[:, 2] -= 0.1 * np.clip(1.0 - r2, 0.0, None) ** 3
+    t = np.tile([1.0, 0.0, 0.0], (len(p), 1))
+    tris, w = fem_triangles(topo)
+    up = np.tile([0.0, 0.0, 1.0], (len(p), 1))
+    k, mass = anisotropic_stiffness(d, tris, w, diffusion_tensors(t, np.ones(len(p)), up, 0.1))
+    free = (np.abs(p[:, 0]) < 0.7) & (np.abs(p[:, 1]) < 0.7)
+    hold = np.where(free, 0.5, 0.0)
+    plain = solve_fairing(k, mass, d, free, 2, hold)
+    np.testing.assert_allclose(carried_biharmonic(k, mass, d, free, topo, hold), plain,
+                               atol=1e-12)
+    assert np.abs(plain[:, 2]).max() < 0.5 * np.abs(d[:, 2]).max()
+
+
+def test_carried_biharmonic_hold_moves_between_free_and_fixed():
+    p, d, topo, free, tris, w, iso = _sphere_patch()
+    k, mass = anisotropic_stiffness(d, tris, w, iso)
+    free_move = np.abs(carried_biharmonic(k, mass, d, free, topo) - d).max()
+    moves = [np.abs(carried_biharmonic(k, mass, d, free, topo, np.where(free, h, 0.0)) - d).max()
+             for h in (1e3, 1e6, 1e12)]
     assert free_move > moves[0] > moves[1] > moves[2]
     assert moves[2] < 1e-6 * free_move
 

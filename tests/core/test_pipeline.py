@@ -116,7 +116,7 @@ def test_bad_input_raises_a_clear_value_error(change, message):
                      mode=args["mode"], **extra)
 
 
-@pytest.mark.parametrize("fill", ["auto", "biharmonic", "curvature", "chord"])
+@pytest.mark.parametrize("fill", ["auto", "biharmonic", "carried", "curvature", "chord"])
 def test_every_fill_improves_the_straight_neck(neck, fill):
     out = remove_dents(neck.dented, neck.counts, neck.indices, neck.envelope, fill=fill)
     assert normal_residual_ratio(neck, out) < (0.3 if fill == "chord" else 0.05)
@@ -150,14 +150,17 @@ def test_noise_is_not_taken_for_valleys(neck):
     assert max(kept) < 0.55 and np.mean(kept) < 0.5
 
 
-def test_auto_fill_on_a_denoised_region_is_the_anisotropic_fill(neck):
+def test_auto_fill_on_a_denoised_region_is_the_carried_anisotropic_fill(neck):
     """Residual noise misleads the judge of fill="auto" (it picked the sagging isotropic fill
-    on noisy necks): on a denoised region auto is the anisotropic biharmonic fill."""
+    on noisy necks): on a denoised region auto is the anisotropic biharmonic fill carrying the
+    surroundings' curvature, which differs from the plain one on the tube."""
     rng = np.random.default_rng(7)
     noisy = neck.dented + rng.normal(0.0, 0.007, neck.dented.shape) * (neck.envelope > 0)[:, None]
     auto = remove_dents(noisy, neck.counts, neck.indices, neck.envelope)
-    aniso = remove_dents(noisy, neck.counts, neck.indices, neck.envelope, fill="biharmonic")
-    np.testing.assert_array_equal(auto, aniso)
+    carried = remove_dents(noisy, neck.counts, neck.indices, neck.envelope, fill="carried")
+    plain = remove_dents(noisy, neck.counts, neck.indices, neck.envelope, fill="biharmonic")
+    np.testing.assert_array_equal(auto, carried)
+    assert np.abs(auto - plain).max() > 1e-6
     assert normal_residual_ratio(neck, auto) < 0.5
 
 

@@ -105,8 +105,11 @@ def carried_biharmonic(
     operator), ``n(x)`` the fill's normals (``normal_iterations`` re-solves from the input's).
     The fill minimises ``|K x + M eta n|^2`` in ``M^-1``, so it solves
     ``(K M^-1 K x)_U = -(K eta n)_U``: the same matrix as order 2, one more factorization
-    (order 1, for the carrying) and a few solves. A plane, a cylinder or a sphere under a
-    uniform operator satisfy it; with ``eta = 0`` (a flat surround) it is order 2.
+    (order 1, for the carrying; held vertices are carried to as free ones) and a few solves.
+    A surface whose operator curvature is the same all over satisfies it (a sphere under the
+    isotropic operator on an even grid); the anisotropic operator's varies from vertex to
+    vertex, and there it sags less than order 2, not nothing. With ``eta = 0`` (a flat
+    surround) it is order 2.
 
     Parameters
     ----------
@@ -134,7 +137,10 @@ def carried_biharmonic(
     eta[mass <= 0] = 0.0  # rows outside the assembled faces
     k_u = stiffness[free]
     sub_key = None if key is None else key[free]
-    eta[free] = factor_spd(k_u[:, free], sub_key).solve(-(k_u[:, fixed] @ eta[fixed]))
+    try:
+        eta[free] = factor_spd(k_u[:, free], sub_key).solve(-(k_u[:, fixed] @ eta[fixed]))
+    except RuntimeError:  # SuperLU: a free part with no fixed vertex around it is singular
+        eta[free] = 0.0  # there are no surroundings to carry: plain order 2
     system = (k_u @ sp.diags(inv) @ stiffness).tocsr()
     w = np.zeros(int(free.sum())) if hold is None else hold[free]
     lu = factor_spd(system[:, free] + sp.diags(w), sub_key)

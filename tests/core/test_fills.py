@@ -216,6 +216,20 @@ def test_carried_biharmonic_is_order_two_where_the_surroundings_are_flat():
     assert np.abs(plain[:, 2]).max() < 0.5 * np.abs(d[:, 2]).max()
 
 
+def test_carried_biharmonic_without_surroundings_is_order_two():
+    """A closed mesh free all over (held, so order 2 is regular) has nothing to carry from:
+    the order-1 carrying system is singular, and the fill is plain order 2, finite."""
+    p, c, i = synthetic.sphere(24, 48)
+    topo = MeshTopology(len(p), c, i)
+    tris, w = fem_triangles(topo)
+    iso = diffusion_tensors(np.zeros_like(p), np.zeros(len(p)), vertex_normals(p, topo), 1.0)
+    k, mass = anisotropic_stiffness(p, tris, w, iso)
+    free, hold = np.ones(len(p), dtype=bool), np.full(len(p), 0.1)
+    x = carried_biharmonic(k, mass, p, free, topo, hold)
+    assert np.all(np.isfinite(x))
+    np.testing.assert_allclose(x, solve_fairing(k, mass, p, free, 2, hold), atol=1e-12)
+
+
 def test_carried_biharmonic_hold_moves_between_free_and_fixed():
     p, d, topo, free, tris, w, iso = _sphere_patch()
     k, mass = anisotropic_stiffness(d, tris, w, iso)

@@ -614,6 +614,7 @@ def _time_order(t: float | None) -> tuple[bool, float]:
 
 def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None, list],
                times: list[float | None], pool: _LocalPool | None, scheduler: str | None,
+               reaches: dict[str, dict[float | None, float]] | None = None,
                ) -> Iterator[Task]:
     """The fix tasks in time order, the first pass streamed ahead of them.
 
@@ -628,15 +629,18 @@ def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None
     it does not repeat, its seed confidence and its denoised fix's diffusion tensors read
     over its window: :func:`~dentfair_usd.core.temporal.confidence_at`, ``tensor_average``)
     and the average of those zones
-    (:func:`~dentfair_usd.core.temporal.zone_average`). A chunk analyses the same windows as
-    one run over the shot, so it fixes its frames with the same half-widths, confidences and
-    zones. About ``K + KZ`` samples' analyses (and the first pass's queue) and ``2 KZ + 1``
-    zones are held at once, and the tensors of about ``2 K + KZ + 1`` denoised samples (72
-    bytes a region vertex each); the half-widths and confidences, three floats a sample, of
-    the whole run.
+    (:func:`~dentfair_usd.core.temporal.zone_average`). A kept frame's fill reach, read from
+    the dent's speed over its window (:func:`~dentfair_usd.core.temporal.fill_reach`), goes
+    to ``reaches[mesh][time]`` for the writer's window where it has one. A chunk analyses the
+    same windows as one run over the shot, so it fixes its frames with the same half-widths,
+    confidences, zones and reaches. About ``K + KZ`` samples' analyses (and the first pass's
+    queue) and ``2 KZ + 1`` zones are held at once, and the tensors and dent centres of about
+    ``2 K + KZ + 1`` denoised samples (72 bytes a region vertex each, and four floats); the
+    half-widths and confidences, three floats a sample, of the whole run.
     """
     from .core.temporal import (
         confidence_at,
+        fill_reach,
         half_widths_at,
         tensor_average,
         zone_average,
@@ -670,6 +674,7 @@ def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None
     # A denoised fix's diffusion tensors, per sample not yet behind every later fix's window.
     tensors: dict[str, dict[float | None, np.ndarray | None]] = {p.path: {} for p in reading}
     keys: dict[str, dict[float | None, int | None]] = {p.path: {} for p in reading}  # regions
+    centres: dict[str, dict[float | None, Any]] = {p.path: {} for p in reading}  # the dent's
     fixed = {(p.path, t) for p in reading for t in (*p.times, *p.context)}
     zoned = set()  # the samples whose zone a fix averages: the fixed ones and their neighbours
     for plan in reading:
@@ -708,6 +713,7 @@ def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None
                 confidences[path][at] = None if analysis is None else analysis.confidence
                 tensors[path][at] = None if analysis is None else analysis.tensors
                 keys[path][at] = None if analysis is None else analysis.region_key
+                centres[path][at] = None if analysis is None else analysis.dent_centre
                 if (path, at) in zoned:  # every fixed sample is in its own window
                     kept[path, at] = analysis
         first = {}
@@ -734,7 +740,11 @@ def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None
                     own = own.with_tensors(tensor_average(near, at_i, k, own.noisy.normals,
                                                           around(plan, i, keys)[0]))
             k = plan.options.temporal_window
-            for held in (tensors[plan.path], keys[plan.path]):
+            if reaches is not None and t in plan.times:
+                reach = fill_reach(*around(plan, i, centres))
+                if reach is not None:
+                    reaches.setdefault(plan.path, {})[t] = reach
+            for held in (tensors[plan.path], keys[plan.path], centres[plan.path]):
                 for s in [s for s in held if where[plan.path][s] < i - k]:  # behind every later fix
                     del held[s]
             first[plan.path] = (read[t][0], own, zone)
@@ -810,12 +820,14 @@ def _fix(req: FixRequest, pool: _LocalPool | None, progress: ProgressFn | None,
     times = sorted(by_time, key=_time_order)
     if pool is not None:
         pool.fit(len(times))
-    tasks = _fix_tasks(input_path, plans, by_time, times, pool, req.scheduler)
+    reaches: dict[str, dict[float | None, float]] = {p.path: {} for p in plans}
+    tasks = _fix_tasks(input_path, plans, by_time, times, pool, req.scheduler, reaches)
     stats: dict[str, list[dict[str, Any]]] = {p.path: [] for p in plans}
     settings = _settings_record(plans)
     written = [t for t in times if any(t in p.times for p in by_time[t])]  # in that order
     all_times = [t for t in written if t is not None]
-    windows = {p.path: _MeshWindow(p) for p in plans if p.options.temporal_window > 0}
+    windows = {p.path: _MeshWindow(p, reaches[p.path]) for p in plans
+               if p.options.temporal_window > 0}
     carriers = {p.path: _NormalsCarrier(stage, p, input_path) for p in plans if p.normals}
     with OverrideWriter(output, stage.GetRootLayer(), [p.path for p in plans],
                         req.flush_bytes) as writer:
@@ -877,19 +889,22 @@ class _MeshWindow:
     """A mesh's streaming temporal window (:class:`~dentfair_usd.core.temporal.TemporalWindow`)
     and what the writer needs of its kept frames until they come out of it."""
 
-    def __init__(self, plan) -> None:  # noqa: ANN001 (a MeshPlan)
+    def __init__(self, plan, reaches: dict[float | None, float] | None = None,  # noqa: ANN001
+                 ) -> None:  # (plan: a MeshPlan)
         from .core.temporal import TemporalWindow
 
         self.window = TemporalWindow(sorted((*plan.times, *plan.context)), plan.times,
                                      plan.options.temporal_window)
         self.pending: dict[float | None, FrameOutput] = {}  # kept, not yet written
+        # Kept frames' fill reaches (_fix_tasks), each set before its task is made.
+        self.reaches = {} if reaches is None else reaches
 
     def outputs(self, o: FrameOutput) -> Iterator[FrameOutput]:
         """Push one frame; yield the kept frames it completes, filtered, in time order."""
         if o.points is not None:
             self.pending[o.time] = o
         for t, pts, changed in self.window.push(o.time, o.points, o.fill, o.normals, o.rows,
-                                                o.steady):
+                                                o.steady, self.reaches.pop(o.time, None)):
             done = self.pending.pop(t)
             if not changed:  # nothing averaged: the frame as the worker fixed it
                 yield done

@@ -30,7 +30,8 @@ option's) as ``dentfair fix`` writes them: each frame fixed with the dent's half
 over the window and its soft seeds' confidence read over it (``DentFairer.analyse``,
 ``core.pipeline.read_over_window``) and its zone averaged over it (``DentFairer.zone``,
 ``core.temporal.zone_average``), then
-averaged where its region was denoised or its clean corrections pop
+averaged where its region was denoised (over the samples its dent's speed allows,
+``core.pipeline.fill_reaches``) or its clean corrections pop
 (``core.temporal.filter_results``); where that changed anything a ``dentfair per frame`` row
 shows each frame fixed on its own;
 ``ms/frame`` includes the window.
@@ -77,6 +78,7 @@ from dentfair_usd.core.options import DentFairOptions  # noqa: E402
 from dentfair_usd.core.pipeline import (  # noqa: E402
     DentFairer,
     FrameResult,
+    fill_reaches,
     read_over_window,
     remove_dents,
 )
@@ -242,7 +244,7 @@ def bench_case(case: case_lib.DentCase, methods: list[str], window: int | None =
             if windowed:
                 if any(r.fill is not None or r.steady is not None for r in results):
                     t0 = time.perf_counter()
-                    P = filter_results(results, window)
+                    P = filter_results(results, window, fill_reaches(analyses, window))
                     elapsed += time.perf_counter() - t0
                 t0 = time.perf_counter()
                 alone = np.stack([run(d).points for d in D])  # each frame on its own

@@ -493,6 +493,42 @@ def test_soft_seed_confidences_are_read_over_the_window_as_fix_sequence_reads_th
         assert _samples(out) == {1003.0: full[1003.0]}
 
 
+def test_a_fast_dent_s_fill_reach_is_read_as_fix_sequence_reads_it(tmp_path, monkeypatch):
+    """A noisy neck whose groove migrates over 8 frames moves more than a half-width a sample:
+    its fills are averaged over the reach its speed allows (temporal.fill_reach), as
+    ``DentFairer.fix_sequence`` averages them, and a chunk writes the bytes of one run on 1
+    worker and on 2."""
+    from pxr import Sdf
+
+    from dentfair_usd.core import DentFairer, cases, pipeline, temporal
+    from dentfair_usd.core.options import DentFairOptions
+
+    case = cases.bending_neck(noisy=True, n_frames=8)
+    src = write_mesh_stage(tmp_path / "neck.usdc", case=case, frames=8)
+    window = {"temporal_window": 2}
+    run_fix(FixRequest(input=str(src), output=str(tmp_path / "all.usdc"), overrides=window))
+    full = _samples(tmp_path / "all.usdc")
+    layer = Sdf.Layer.FindOrOpen(str(tmp_path / "all.usdc"))
+    got = np.stack([np.asarray(layer.QueryTimeSample(Sdf.Path(PRIM + ".points"), 1001.0 + t))
+                    for t in range(8)])
+    fairer = DentFairer(case.face_vertex_counts, case.face_vertex_indices,
+                        case.topology.n_vertices, DentFairOptions(mode=case.mode, **window))
+    frames = case.dented.astype(np.float32)
+    env = case.envelope.astype(np.float32)
+    reaches = pipeline.fill_reaches([fairer.analyse(p, env) for p in frames], 2)
+    assert sum(r is not None for r in reaches) >= 4
+    want = fairer.fix_sequence(frames, env)
+    assert np.abs(got - want).max() < 1e-6  # the window's parts are carried in float32
+    monkeypatch.setattr(temporal, "fill_reach", lambda centres, t, k: None)
+    assert np.abs(fairer.fix_sequence(frames, env) - want).max() > 1e-4  # the whole window
+    monkeypatch.undo()
+    for n in (1, 2):
+        out = tmp_path / f"chunk{n}.usdc"
+        run_fix(FixRequest(input=str(src), output=str(out), frames=[1004.0], workers=n,
+                           overrides=window))
+        assert _samples(out) == {1004.0: full[1004.0]}
+
+
 def test_sub_frame_chunks_write_what_one_run_writes(noisy_stage, tmp_path):
     """The noisy neck's 9 samples as quarter frames 1001-1003 (a sublayer offset and scale):
     whole-frame chunks take every sample once, their window's context included, and write

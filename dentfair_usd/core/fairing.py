@@ -441,6 +441,18 @@ class FrameAnalysis(NamedTuple):
         return None if found is None or found.seeds.size == 0 else float(found.confidence)
 
     @property
+    def dent_centre(self) -> tuple[np.ndarray, float] | None:
+        """Where the denoised fix finds the dent and how wide it is: the centroid (3,) of its
+        seeds on the denoised copy, in the points' units, and its half-width in those units
+        (the rings' reading times the median edge length); None where the frame takes no
+        such fix, finds no seeds or reads no half-width. What
+        :func:`~dentfair_usd.core.temporal.fill_reach` reads the dent's speed from."""
+        found, width = self.noisy, self.half_widths[1]
+        if found is None or found.seeds.size == 0 or width is None or found.p is None:
+            return None
+        return found.p[found.seeds].mean(axis=0), float(width) * float(found.h)
+
+    @property
     def tensors(self) -> np.ndarray | None:
         """The denoised fix's diffusion tensors (:attr:`PathState.tensors`), None where the
         frame takes no such fix, finds no seeds or has none computed."""

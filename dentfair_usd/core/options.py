@@ -88,7 +88,9 @@ class DentFairOptions:
         triangle-weighted average of the fills of this many authored samples on each side
         and its own, or near a shot's end of the samples at that end, half by a linear fit
         (``core.temporal``): the per-frame choices of seeds and zone shift on the residual
-        noise, and a fill that follows them shimmers. A clean region's fix is each frame's
+        noise, and a fill that follows them shimmers. Where the dent moves more than a
+        half-width over the window's half, the average moves toward the samples it takes
+        to travel one (``temporal.fill_reach``). A clean region's fix is each frame's
         own, except where its corrections pop between frames (a choice of fill that changes
         hands): then it moves toward their trend in time, or for a sharp pop the same
         average, by how much more sharply they change than that trend

@@ -18,7 +18,8 @@ from .smoothing import laplacian_smooth, taubin_smooth
 from .topology import MeshTopology
 from .zone import Zone
 
-__all__ = ["FrameResult", "DentFairer", "read_over_window", "remove_dents", "validate_points",
+__all__ = ["FrameResult", "DentFairer", "read_over_window", "fill_reaches", "remove_dents",
+           "validate_points",
            "validate_envelope"]
 
 
@@ -207,7 +208,8 @@ class DentFairer:
         kz = zone_window(k)
         return filter_results([self.fix(p, envelope, w, a, zone_average(zones, t, kz))
                                for t, (p, w, a) in enumerate(zip(frames, widths, analyses,
-                                                                 strict=True))], k)
+                                                                 strict=True))], k,
+                              fill_reaches(analyses, k))
 
     def reads_half_widths(self, envelope: np.ndarray) -> bool:
         """Whether a shot's frames are fixed with the dent's half-width read over the
@@ -317,6 +319,26 @@ def read_over_window(analyses: list[FrameAnalysis | None], half_width: int
     widths = half_width_trends([(None, None) if a is None else a.half_widths for a in read],
                                half_width)
     return read, widths
+
+
+def fill_reaches(analyses: list[FrameAnalysis | None], half_width: int) -> list[float | None]:
+    """Each sample's :func:`~.temporal.fill_reach` over the window of a run of consecutive
+    samples, from their :attr:`~.fairing.FrameAnalysis.dent_centre`.
+
+    Parameters
+    ----------
+    analyses : (F,) FrameAnalysis or None
+        :meth:`DentFairer.analyse` of each sample.
+    half_width : int >= 0
+
+    Returns
+    -------
+    (F,) float or None
+    """
+    from .temporal import fill_reach
+
+    centres = [None if a is None else a.dent_centre for a in analyses]
+    return [fill_reach(centres, t, half_width) for t in range(len(centres))]
 
 
 def remove_dents(

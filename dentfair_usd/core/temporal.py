@@ -26,7 +26,10 @@ over the whole shot. Before any of that, each frame's fix grows the dent's zone 
 half-width read over the same window (:func:`half_width_trend` of every sample's reading, a
 first pass), so a chunk reads the half-widths of ``K`` samples more past those; a denoised
 frame's soft seeds' confidence, which scales its fill, and its diffusion tensors, which
-steer it, are read over the window too (:func:`confidence_at`, :func:`tensor_average`).
+steer it, are read over the window too (:func:`confidence_at`, :func:`tensor_average`), and so
+is the dent's speed: where it travels more than a half-width over ``K`` samples, the fill's
+average moves toward the narrower triangle of the samples it takes to travel one
+(:func:`fill_reach`), so a fast dent is not blurred.
 
 Everything here is plain arrays: ``(N, 3)`` float points and normals of one mesh, one frame at
 a time.
@@ -42,7 +45,8 @@ import numpy as np
 
 __all__ = ["rotate_between", "window_weights", "end_weights", "trend_weights", "pop_ratio",
            "steady_share", "steadied_weights", "half_width_trend", "half_widths_at",
-           "half_width_trends", "confidence_at", "tensor_average", "zone_window", "zone_average",
+           "half_width_trends", "confidence_at", "fill_reach", "tensor_average", "zone_window",
+           "zone_average",
            "TemporalWindow", "filter_sequence", "filter_results"]
 
 # At a shot's ends the window is shifted inward to its full 2 K + 1 samples and its weights
@@ -102,6 +106,19 @@ TRIANGLE_RAMP = (4.5, 9.0)
 # better on the spheres (1.36-1.43).
 ZONE_WINDOW = 4
 
+# A denoised frame's fill is averaged over no more samples on each side than the dent takes to
+# travel this many of its half-widths (fill_reach), K at most, its weights moved toward the
+# narrower triangle by how much narrower it is (continuous in the reach, at a shot's end too).
+# Measured on the noisy quality cases, their baked twins and the noisy hold-out shots: 1
+# took the 10-frame necks 0.277 / 0.257 -> 0.223 / 0.206, the baked jitter to 0.71-1.43 (the
+# necks and waves lower, the saddle 1.41 -> 1.43) and every other residual within 0.003; 0.7
+# and 0.5 took the saddle's jitter to 1.96 and 2.66.
+# Switching to the narrower triangle outright popped where the reach came near K at a shot's
+# end (where the window's own weights are end_weights'): the baked triangulated neck 0.78 -> 2.0.
+WINDOW_TRAVEL = 1.0
+MIN_REACH = 1.0  # the least reach
+SPEED_SAMPLES = 4  # the seeded samples the dent's speed is read from, at least
+
 
 def rotate_between(vectors: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Rotate each row of ``vectors`` by the smallest rotation taking unit ``a`` to unit ``b``.
@@ -127,7 +144,8 @@ def rotate_between(vectors: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndar
     return v + wv + np.cross(w, wv) / np.maximum(1.0 + c, 1e-12)
 
 
-def window_weights(offsets: np.ndarray, half_width: int) -> np.ndarray:
+def window_weights(offsets: np.ndarray, half_width: int, reach: float | None = None
+                   ) -> np.ndarray:
     """Triangular weights ``half_width + 1 - |j|`` of the sample offsets ``j``, summing to 1.
 
     Parameters
@@ -136,6 +154,9 @@ def window_weights(offsets: np.ndarray, half_width: int) -> np.ndarray:
         Positions of the window's samples relative to the centre, ``|j| <= half_width``
         (fewer than ``2 half_width + 1`` at the ends of a shot).
     half_width : int >= 0
+    reach : float in [0, half_width], optional
+        A narrower triangle, ``max(reach + 1 - |j|, 0)`` (:func:`fill_reach`); None is
+        ``half_width``.
 
     Returns
     -------
@@ -144,7 +165,10 @@ def window_weights(offsets: np.ndarray, half_width: int) -> np.ndarray:
     j = np.abs(np.asarray(offsets, dtype=np.int64))
     if half_width < 0 or (j > half_width).any():
         raise ValueError(f"offsets must lie within +-{half_width}, got {offsets}")
-    w = (half_width + 1 - j).astype(np.float64)
+    if reach is None:
+        w = (half_width + 1 - j).astype(np.float64)
+    else:
+        w = np.maximum(min(float(reach), half_width) + 1.0 - j, 0.0)
     return w / w.sum()
 
 
@@ -312,12 +336,13 @@ class TemporalWindow:
         self.keep = set(keep)
         self.k = int(half_width)
         self._held: deque = deque()  # (index, points, part, normals, rows, steady)
+        self._reaches: dict[int, float] = {}  # a kept frame's fill_reach, where it has one
         self._next = 0  # index of the next time to be pushed
         self._emit = 0  # index of the next time to be filtered
 
     def push(self, time: float, points: np.ndarray | None, part: np.ndarray | None,
              normals: np.ndarray | None, rows: np.ndarray | None = None,
-             steady: np.ndarray | None = None,
+             steady: np.ndarray | None = None, reach: float | None = None,
              ) -> Iterator[tuple[float, np.ndarray, bool]]:
         """Add one frame; yield each kept frame it completes.
 
@@ -344,6 +369,9 @@ class TemporalWindow:
             correction moves toward their average (:func:`steadied_weights`) by
             :func:`steady_share`. In a window where other frames have a ``part``, it is this
             frame's part.
+        reach : float, optional
+            This frame's :func:`fill_reach`: its parts' average weighs the samples within it
+            (``max(reach + 1 - |j|, 0)`` from this frame) instead of the window's triangle.
 
         Yields
         ------
@@ -367,6 +395,8 @@ class TemporalWindow:
                            _f32(part), _f32(normals),
                            None if rows is None else np.asarray(rows, dtype=np.int64),
                            _f32(steady)))
+        if reach is not None:
+            self._reaches[self._next] = float(reach)
         self._next += 1
         yield from self._ready(self._next - 1)
 
@@ -412,6 +442,7 @@ class TemporalWindow:
                 self._held.popleft()
             if self.times[centre] in self.keep:
                 yield (self.times[centre], *self._filtered(centre))
+            self._reaches.pop(centre, None)
 
     def _filtered(self, centre: int) -> tuple[np.ndarray, bool]:
         first, final, _ = self._span(centre)
@@ -453,11 +484,22 @@ class TemporalWindow:
         return out + delta, True
 
     def _weights(self, centre: int, window: list, k: int | None = None) -> np.ndarray:
+        reach = self._reaches.get(centre) if k is None else None
         k = self.k if k is None else k
         _, _, mid = self._span(centre, k)
         if mid == centre:
-            return window_weights(np.array([h[0] - centre for h in window]), k)
-        return end_weights(np.array([h[0] - mid for h in window]), centre - mid, k)
+            w = window_weights(np.array([h[0] - centre for h in window]), k)
+        else:
+            w = end_weights(np.array([h[0] - mid for h in window]), centre - mid, k)
+        if reach is None or k <= MIN_REACH:
+            return w
+        # A fast dent's fill: toward the triangle of its reach around the frame, by how much
+        # narrower that is, so the weights are continuous in the reach (at a shot's end too,
+        # where the window's own are end_weights').
+        share = float(np.clip((k - reach) / (k - MIN_REACH), 0.0, 1.0))
+        offsets = np.array([h[0] - centre for h in window])
+        return (1.0 - share) * w + share * window_weights(offsets, int(np.abs(offsets).max()),
+                                                          reach)
 
     def _steadied(self, centre: int, window: list, k: int) -> tuple[np.ndarray, bool]:
         """A window of half-width ``k`` without fills: the kept frame's own fix, or its
@@ -590,6 +632,48 @@ def confidence_at(measured: Sequence[float | None], t: int, half_width: int) -> 
     return float(w @ values / w.sum())
 
 
+def fill_reach(centres: Sequence[tuple[np.ndarray, float] | None], t: int, half_width: int
+               ) -> float | None:
+    """How far a denoised frame's fill average reaches: the samples on each side within which
+    the dent travels ``WINDOW_TRAVEL`` of its half-widths, read from its speed over the window.
+
+    The window blurs a dent that moves far between samples (the 10-frame noisy hold-out
+    shots: a window of 3 samples a side instead of 5 took the necks 0.277 → 0.216), while a
+    slow one needs the whole window against the noise baked into the surface. The speed is
+    the least-squares line of the seeds' centroid against the sample offset over the seeded
+    samples within ``half_width`` of ``t``, over their median half-width.
+
+    Parameters
+    ----------
+    centres : (F,) tuples (centroid (3,) float, half-width float > 0) or None
+        Per sample of a run of consecutive samples,
+        :attr:`~dentfair_usd.core.fairing.FrameAnalysis.dent_centre`; only those within
+        ``half_width`` of ``t`` are read.
+    t : int
+    half_width : int >= 0
+
+    Returns
+    -------
+    float in [MIN_REACH, half_width), or None for the whole window: where sample ``t`` has no
+    dent, fewer than ``SPEED_SAMPLES`` samples have one, or the dent is slow enough.
+    """
+    if centres[t] is None:
+        return None
+    lo, hi = max(0, t - half_width), min(len(centres), t + half_width + 1)
+    have = [(j - t, *centres[j]) for j in range(lo, hi) if centres[j] is not None]
+    if len(have) < SPEED_SAMPLES:
+        return None
+    x = np.array([h[0] for h in have], dtype=np.float64)
+    c = np.array([h[1] for h in have], dtype=np.float64)
+    size = float(np.median([h[2] for h in have]))
+    x -= x.mean()
+    slope = (x @ (c - c.mean(axis=0))) / (x @ x)
+    speed = float(np.linalg.norm(slope)) / max(size, 1e-300)
+    if speed * half_width <= WINDOW_TRAVEL:
+        return None
+    return max(WINDOW_TRAVEL / speed, MIN_REACH)
+
+
 def tensor_average(tensors: Sequence[np.ndarray | None], t: int, half_width: int,
                    normals: np.ndarray, keys: Sequence[object] | None = None
                    ) -> np.ndarray | None:
@@ -708,11 +792,13 @@ def _f32(a: np.ndarray | None) -> np.ndarray | None:
     return None if a is None else np.asarray(a, dtype=np.float32)
 
 
-def filter_results(results: Sequence, half_width: int) -> np.ndarray:
+def filter_results(results: Sequence, half_width: int,
+                   reaches: Sequence[float | None] | None = None) -> np.ndarray:
     """:class:`TemporalWindow` over a whole shot held in memory: its
     :class:`~dentfair_usd.core.pipeline.FrameResult` list in time order (anything with
     ``points``, ``fill`` and ``fill_normals``, and optionally ``steady``; a frame with
-    neither a fill nor a steady correction counts as zero).
+    neither a fill nor a steady correction counts as zero), with each frame's
+    :func:`fill_reach` from ``reaches`` (None: the whole window).
 
     Returns
     -------
@@ -723,7 +809,8 @@ def filter_results(results: Sequence, half_width: int) -> np.ndarray:
     out = np.empty((n, *np.shape(results[0].points)), dtype=np.float64) if n else np.empty(0)
     for t, r in enumerate(results):
         for i, pts, _ in win.push(t, r.points, r.fill, r.fill_normals,
-                                  steady=getattr(r, "steady", None)):
+                                  steady=getattr(r, "steady", None),
+                                  reach=None if reaches is None else reaches[t]):
             out[i] = pts
     return out
 

@@ -329,6 +329,37 @@ def test_read_over_window_reads_the_confidences_and_the_half_widths_over_the_win
     assert [None if a is None else a.confidence for a in read_over_window(own, 0)[0]] == measured
 
 
+def test_dent_centre_is_the_denoised_seeds_centroid_and_the_half_width_in_length():
+    """What fill_reach reads: on a denoised frame, the seeds' centroid on the denoised copy and
+    the half-width in rings times the edge length; None without a denoised fix or seeds."""
+    from dentfair_usd.core.fairing import FrameAnalysis, PathState
+
+    p = np.array([[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 4.0, 0.0]])
+
+    def analysis(seeds, width, denoised=True):
+        state = PathState(p if denoised else None, None, None, np.zeros(3), np.zeros(3), 0.5,
+                          np.array(seeds, dtype=np.int64), np.ones(len(seeds)), 1.0)
+        return FrameAnalysis(np.zeros((3, 3)), (1.0, False), None if denoised else state,
+                             state if denoised else None, (None, width))
+
+    centre, size = analysis([0, 1, 2], 3.0).dent_centre
+    np.testing.assert_allclose(centre, [2.0 / 3.0, 4.0 / 3.0, 0.0])
+    assert size == pytest.approx(1.5)
+    assert analysis([], 3.0).dent_centre is None
+    assert analysis([0, 1], None).dent_centre is None
+    assert analysis([0, 1], 3.0, denoised=False).dent_centre is None
+    # On a real noisy neck the centroid lies on the groove's ring, near the tube's axis.
+    from dentfair_usd.core import cases
+
+    case = cases.bending_neck(noisy=True, n_frames=4)
+    fairer = DentFairer(case.face_vertex_counts, case.face_vertex_indices, case.n_vertices)
+    centre, size = fairer.analyse(case.dented[0], case.envelope).dent_centre
+    groove = case.clean_dented[0] - case.truth[0]
+    deep = np.linalg.norm(groove, axis=1) > 0.5 * np.linalg.norm(groove, axis=1).max()
+    assert np.linalg.norm(centre - case.truth[0][deep].mean(axis=0)) < 0.3
+    assert 0.05 < size < 1.0
+
+
 def test_fix_sequence_is_the_per_frame_fix_through_the_temporal_window():
     """Each frame fixed with the dent's half-width, its soft seeds' confidence and its
     denoised fix's diffusion tensors read over the window (read_over_window), then

@@ -6,6 +6,7 @@ from dentfair_usd.core.temporal import (
     TemporalWindow,
     confidence_at,
     end_weights,
+    fill_reach,
     filter_results,
     filter_sequence,
     half_width_trend,
@@ -44,6 +45,10 @@ def test_window_weights_are_triangular_and_renormalised_at_the_ends():
     assert np.allclose(window_weights(np.array([0]), 0), [1.0])
     with pytest.raises(ValueError, match="within"):
         window_weights(np.array([-3, 0]), 2)
+    # A reach narrows the triangle, continuously: 2 is the window's own, 0.5 reaches 1 sample.
+    j = np.arange(-2, 3)
+    assert np.allclose(window_weights(j, 2, 2.0), window_weights(j, 2))
+    assert np.allclose(window_weights(j, 2, 0.5), np.array([0, 0.5, 1.5, 0.5, 0]) / 2.5)
 
 
 def _shot(frames=9, n=40, seed=1):
@@ -418,6 +423,65 @@ def test_confidence_at_is_the_triangle_mean_of_the_seeded_samples_of_its_window(
     assert confidence_at([None, 0.4, None], 1, 1) == 0.4
     # Only the window is read (what the job's first pass holds about a sample).
     assert confidence_at(measured[5:9], 2, 2) == confidence_at(measured, 7, 2)
+
+
+def test_fill_reach_reads_the_dent_s_speed_over_the_window():
+    """The seeds' centroid moving ``v`` half-widths a sample: the window's fill reaches
+    ``WINDOW_TRAVEL / v`` samples, all of it (None) where that is ``K`` or more, where the
+    frame has no dent or too few samples of the window have one."""
+    k = 5
+
+    def moving(v, n=11, width=0.2):
+        return [(np.array([v * width * t, 1.0, 0.0]), width) for t in range(n)]
+
+    travel = temporal.WINDOW_TRAVEL
+    assert fill_reach(moving(travel / 2.0), 5, k) == pytest.approx(2.0)
+    assert fill_reach(moving(travel / 2.0), 0, k) == pytest.approx(2.0)  # at the run's start
+    assert fill_reach(moving(travel / (k + 1)), 5, k) is None  # slow enough for all of it
+    assert fill_reach(moving(0.0), 5, k) is None
+    assert fill_reach(moving(100.0), 5, k) == temporal.MIN_REACH
+    # A noisy centroid: the least-squares line of the seeded samples, gaps skipped.
+    rng = np.random.default_rng(3)
+    noisy = [(c + rng.normal(0.0, 0.02, 3), w) for c, w in moving(travel / 3.0)]
+    noisy[4] = noisy[7] = None
+    assert fill_reach(noisy, 5, k) == pytest.approx(3.0, rel=0.15)
+    assert fill_reach(noisy, 4, k) is None  # no dent on the frame itself
+    sparse = [None] * 11
+    sparse[4:7] = moving(2.0)[4:7]
+    assert fill_reach(sparse, 5, k) is None  # 3 seeded samples: fewer than SPEED_SAMPLES
+    # Only the window is read (what the job's first pass holds about a sample).
+    long = moving(travel / 2.0, n=30)
+    assert fill_reach(long[10:21], 5, k) == fill_reach(long, 15, k)
+
+
+def test_a_reach_moves_the_fill_average_toward_its_narrower_triangle():
+    """A kept frame pushed with a reach: its parts' weights are the window's moved toward the
+    reach's triangle by (K - reach) / (K - MIN_REACH), in the middle of a shot and at its
+    end; K itself (or no reach) is the window as it was."""
+    fixed, part, normals = _shot()
+    k = 2
+
+    def run(reach):
+        win = TemporalWindow(range(9), range(9), k)
+        out = {}
+        for t in range(9):
+            for i, pts, _ in win.push(t, fixed[t], part[t], normals[t], reach=reach.get(t)):
+                out[i] = pts
+        return out
+
+    plain = run({})
+    same = run({4: float(k), 8: float(k)})
+    assert all(np.array_equal(same[t], plain[t]) for t in range(9))
+    narrow = run({4: 1.5, 8: 1.5})
+    share = (k - 1.5) / (k - temporal.MIN_REACH)
+    for t, base in ((4, window_weights(np.arange(-2, 3), k)),
+                    (8, end_weights(np.arange(-2, 3), 2, k))):  # the last 5 samples, at +2
+        offsets = np.arange(-2, 3) if t == 4 else np.arange(-4, 1)
+        w = (1 - share) * base + share * window_weights(offsets, 4, 1.5)
+        lo = t - 2 if t == 4 else 4
+        want = fixed[t] - part[t] + np.tensordot(w, part[lo:lo + 5], axes=1)
+        np.testing.assert_allclose(narrow[t], want, atol=1e-6)  # the parts held in float32
+    assert all(np.array_equal(narrow[t], plain[t]) for t in range(9) if t not in (4, 8))
 
 
 def test_tensor_average_is_the_triangle_mean_on_the_frame_s_tangent_planes():

@@ -674,7 +674,7 @@ def _fix_tasks(input_path: str, plans: Sequence[Any], by_time: dict[float | None
     # A denoised fix's diffusion tensors, per sample not yet behind every later fix's window.
     tensors: dict[str, dict[float | None, np.ndarray | None]] = {p.path: {} for p in reading}
     keys: dict[str, dict[float | None, int | None]] = {p.path: {} for p in reading}  # regions
-    centres: dict[str, dict[float | None, Any]] = {p.path: {} for p in reading}  # the dent's
+    centres: dict[str, dict[float | None, Any]] = {p.path: {} for p in reading}  # dent_centre
     fixed = {(p.path, t) for p in reading for t in (*p.times, *p.context)}
     zoned = set()  # the samples whose zone a fix averages: the fixed ones and their neighbours
     for plan in reading:

@@ -19,8 +19,7 @@ from .topology import MeshTopology
 from .zone import Zone
 
 __all__ = ["FrameResult", "DentFairer", "read_over_window", "fill_reaches", "remove_dents",
-           "validate_points",
-           "validate_envelope"]
+           "validate_points", "validate_envelope"]
 
 
 @dataclass(frozen=True)

@@ -46,8 +46,7 @@ import numpy as np
 __all__ = ["rotate_between", "window_weights", "end_weights", "trend_weights", "pop_ratio",
            "steady_share", "steadied_weights", "half_width_trend", "half_widths_at",
            "half_width_trends", "confidence_at", "fill_reach", "tensor_average", "zone_window",
-           "zone_average",
-           "TemporalWindow", "filter_sequence", "filter_results"]
+           "zone_average", "TemporalWindow", "filter_sequence", "filter_results"]
 
 # At a shot's ends the window is shifted inward to its full 2 K + 1 samples and its weights
 # are this share of a weighted linear fit evaluated at the frame, the rest the cut triangle.
@@ -370,8 +369,9 @@ class TemporalWindow:
             :func:`steady_share`. In a window where other frames have a ``part``, it is this
             frame's part.
         reach : float, optional
-            This frame's :func:`fill_reach`: its parts' average weighs the samples within it
-            (``max(reach + 1 - |j|, 0)`` from this frame) instead of the window's triangle.
+            This frame's :func:`fill_reach`: its parts' weights move toward the triangle of
+            that reach around it (``max(reach + 1 - |j|, 0)``) by ``(K - reach) / (K -
+            MIN_REACH)``.
 
         Yields
         ------

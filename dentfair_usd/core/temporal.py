@@ -271,6 +271,11 @@ def steadied_weights(triangle: np.ndarray, trend: np.ndarray, ratio: float) -> n
     return b * np.asarray(triangle, dtype=np.float64) + (1.0 - b) * np.asarray(trend)
 
 
+def _window(n: int, t: int, half_width: int) -> range:
+    """The samples of sample ``t``'s window in a run of ``n``: those within ``half_width``."""
+    return range(max(0, t - half_width), min(n, t + half_width + 1))
+
+
 def end_weights(offsets: np.ndarray, at: int, half_width: int, fit: float = END_FIT
                 ) -> np.ndarray:
     """Weights of a window shifted inward at a shot's end, summing to 1.
@@ -578,9 +583,9 @@ def half_widths_at(measured: Sequence[tuple[float | None, ...]], t: int, half_wi
     -------
     tuple of float or None
     """
-    lo, hi = max(0, t - half_width), min(len(measured), t + half_width + 1)
-    offsets = range(lo - t, hi - t)
-    return tuple(half_width_trend([m[e] for m in measured[lo:hi]], offsets)
+    near = _window(len(measured), t, half_width)
+    offsets = range(near.start - t, near.stop - t)
+    return tuple(half_width_trend([m[e] for m in measured[near.start:near.stop]], offsets)
                  for e in range(len(measured[t])))
 
 
@@ -623,8 +628,8 @@ def confidence_at(measured: Sequence[float | None], t: int, half_width: int) -> 
     """
     if measured[t] is None:
         return None
-    lo, hi = max(0, t - half_width), min(len(measured), t + half_width + 1)
-    have = [(j - t, float(measured[j])) for j in range(lo, hi) if measured[j] is not None]
+    have = [(j - t, float(measured[j])) for j in _window(len(measured), t, half_width)
+            if measured[j] is not None]
     offsets, values = (np.array(a) for a in zip(*have, strict=True))
     if np.all(values == values[0]):  # exactly the frame's own (a window of full groups: 1)
         return float(values[0])
@@ -659,8 +664,8 @@ def fill_reach(centres: Sequence[tuple[np.ndarray, float] | None], t: int, half_
     """
     if centres[t] is None:
         return None
-    lo, hi = max(0, t - half_width), min(len(centres), t + half_width + 1)
-    have = [(j - t, *centres[j]) for j in range(lo, hi) if centres[j] is not None]
+    have = [(j - t, *centres[j]) for j in _window(len(centres), t, half_width)
+            if centres[j] is not None]
     if len(have) < SPEED_SAMPLES:
         return None
     x = np.array([h[0] for h in have], dtype=np.float64)
@@ -709,8 +714,7 @@ def tensor_average(tensors: Sequence[np.ndarray | None], t: int, half_width: int
     own = tensors[t]
     if own is None:
         return None
-    lo, hi = max(0, t - half_width), min(len(tensors), t + half_width + 1)
-    have = [j for j in range(lo, hi) if tensors[j] is not None
+    have = [j for j in _window(len(tensors), t, half_width) if tensors[j] is not None
             and np.shape(tensors[j]) == np.shape(own)
             and (keys is None or keys[j] == keys[t])]
     if have == [t]:
@@ -768,7 +772,7 @@ def zone_average(zones: Sequence, t: int, half_width: int):  # noqa: ANN201 (zon
     mine = own.membership
     total = np.zeros(np.shape(mine), dtype=np.float64)
     offsets, sigmas, weights = [], [], []
-    for j in range(max(0, t - half_width), min(len(zones), t + half_width + 1)):
+    for j in _window(len(zones), t, half_width):
         z = zones[j]
         if z is not None and z.key == own.key and np.shape(z.membership) == np.shape(mine):
             w = float(half_width + 1 - abs(j - t))

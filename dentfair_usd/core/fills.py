@@ -76,6 +76,19 @@ def solve_fairing(
     """
     if order not in (1, 2, 3):
         raise ValueError(f"order must be 1, 2 or 3, got {order}")
+    factor, b = _factored_rows(stiffness, mass, points, free, order, hold, key)
+    out = np.array(points, dtype=np.float64)
+    out[free] = factor.solve(b)
+    return out
+
+
+def _factored_rows(
+    stiffness: sp.csr_matrix, mass: np.ndarray, points: np.ndarray, free: np.ndarray,
+    order: int, hold: np.ndarray | None, key: np.ndarray | None,
+) -> tuple:
+    """:func:`solve_fairing`'s system on the unknowns ``U``: the factorization of
+    ``(K (M^-1 K)^(order-1))_UU + diag(hold_U)`` (:func:`factor_spd`) and the right-hand side
+    ``hold_U p_U - (K (M^-1 K)^(order-1))_UF p_F``, (|U|, 3)."""
     system = stiffness[free]
     if order > 1:
         inv = sp.diags(np.divide(1.0, mass, out=np.zeros_like(mass), where=mass > 0))
@@ -84,10 +97,7 @@ def solve_fairing(
         system = system.tocsr()
     w = np.zeros(int(free.sum())) if hold is None else hold[free]
     b = w[:, None] * points[free] - system[:, ~free] @ points[~free]
-    x = factor_spd(system[:, free] + sp.diags(w), None if key is None else key[free]).solve(b)
-    out = np.array(points, dtype=np.float64)
-    out[free] = x
-    return out
+    return factor_spd(system[:, free] + sp.diags(w), None if key is None else key[free]), b
 
 
 def carried_biharmonic(
@@ -136,15 +146,12 @@ def carried_biharmonic(
     eta = np.einsum("ij,ij->i", -(stiffness @ points) * inv[:, None], vertex_normals(points, topo))
     eta[mass <= 0] = 0.0  # rows outside the assembled faces
     k_u = stiffness[free]
-    sub_key = None if key is None else key[free]
     try:
-        eta[free] = factor_spd(k_u[:, free], sub_key).solve(-(k_u[:, fixed] @ eta[fixed]))
+        eta[free] = factor_spd(k_u[:, free], None if key is None else key[free]).solve(
+            -(k_u[:, fixed] @ eta[fixed]))
     except RuntimeError:  # SuperLU: a free part with no fixed vertex around it is singular
         eta[free] = 0.0  # there are no surroundings to carry: plain order 2
-    system = (k_u @ sp.diags(inv) @ stiffness).tocsr()
-    w = np.zeros(int(free.sum())) if hold is None else hold[free]
-    lu = factor_spd(system[:, free] + sp.diags(w), sub_key)
-    b = w[:, None] * points[free] - system[:, fixed] @ points[fixed]
+    lu, b = _factored_rows(stiffness, mass, points, free, 2, hold, key)
     x = np.array(points, dtype=np.float64)
     n = vertex_normals(x, topo)
     for _ in range(int(normal_iterations) + 1):

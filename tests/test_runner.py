@@ -31,6 +31,16 @@ def _samples(path):
             for t in layer.ListTimeSamplesForPath(ap)}
 
 
+def _points(path):
+    """The written points of ``PRIM``, (F, N, 3) float32 in time order."""
+    from pxr import Sdf
+
+    layer = Sdf.Layer.FindOrOpen(str(path))
+    ap = Sdf.Path(PRIM + ".points")
+    return np.stack([np.asarray(layer.QueryTimeSample(ap, t))
+                     for t in layer.ListTimeSamplesForPath(ap)])
+
+
 def _noise_states_of_run(src, out, overrides):
     """``run_fix`` of ``src`` in this process, and the noise test's ``(weight, light)`` of
     each of its calls."""
@@ -461,7 +471,6 @@ def test_soft_seed_confidences_are_read_over_the_window_as_fix_sequence_reads_th
     its first frames (confidences below 1): a run writes what ``DentFairer.fix_sequence``
     computes, each frame's fill scaled by the confidence read over its window, and a chunk
     writes the same bytes on 1 worker and on 2."""
-    from pxr import Sdf
 
     from dentfair_usd.core import DentFairer, cases, temporal
     from dentfair_usd.core.options import DentFairOptions
@@ -471,9 +480,7 @@ def test_soft_seed_confidences_are_read_over_the_window_as_fix_sequence_reads_th
     window = {"temporal_window": 2}
     run_fix(FixRequest(input=str(src), output=str(tmp_path / "all.usdc"), overrides=window))
     full = _samples(tmp_path / "all.usdc")
-    layer = Sdf.Layer.FindOrOpen(str(tmp_path / "all.usdc"))
-    got = np.stack([np.asarray(layer.QueryTimeSample(Sdf.Path(PRIM + ".points"), 1001.0 + t))
-                    for t in range(7)])
+    got = _points(tmp_path / "all.usdc")
     fairer = DentFairer(case.face_vertex_counts, case.face_vertex_indices,
                         case.topology.n_vertices, DentFairOptions(mode=case.mode, **window))
     frames = case.dented[:7].astype(np.float32)
@@ -498,7 +505,6 @@ def test_a_fast_dent_s_fill_reach_is_read_as_fix_sequence_reads_it(tmp_path, mon
     its fills are averaged over the reach its speed allows (temporal.fill_reach), as
     ``DentFairer.fix_sequence`` averages them, and a chunk writes the bytes of one run on 1
     worker and on 2."""
-    from pxr import Sdf
 
     from dentfair_usd.core import DentFairer, cases, pipeline, temporal
     from dentfair_usd.core.options import DentFairOptions
@@ -508,9 +514,7 @@ def test_a_fast_dent_s_fill_reach_is_read_as_fix_sequence_reads_it(tmp_path, mon
     window = {"temporal_window": 2}
     run_fix(FixRequest(input=str(src), output=str(tmp_path / "all.usdc"), overrides=window))
     full = _samples(tmp_path / "all.usdc")
-    layer = Sdf.Layer.FindOrOpen(str(tmp_path / "all.usdc"))
-    got = np.stack([np.asarray(layer.QueryTimeSample(Sdf.Path(PRIM + ".points"), 1001.0 + t))
-                    for t in range(8)])
+    got = _points(tmp_path / "all.usdc")
     fairer = DentFairer(case.face_vertex_counts, case.face_vertex_indices,
                         case.topology.n_vertices, DentFairOptions(mode=case.mode, **window))
     frames = case.dented.astype(np.float32)
